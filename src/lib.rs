@@ -1,0 +1,26 @@
+//! buyofu: a motion-capture database daemon.
+//!
+//! The data flow of DESIGN.md, module by module:
+//!
+//! ```text
+//! tracker ─serial─▶ link ─▶ tracker::{flock, liberty} ─Frame─▶ standardize ─▶ segment ─▶ key ─▶ store
+//! ```
+//!
+//! - [`frame`], [`site`], [`units`]: the core types and conventions (metres, quaternions,
+//!   tracker frame, sensor order).
+//! - [`tracker`]: device protocols (codecs and lexers, both directions), the serial port, the
+//!   link budget.
+//! - [`link`]: the tokio task that runs a device: start-up, polling or streaming, watchdog,
+//!   reconnect.
+//! - [`rawlog`]: raw byte logs for replay.
+//! - [`mocap`]: BVH and ASF/AMC readers, forward kinematics to the sites.
+//! - [`synthetic`]: the built-in performer that the simulator and benchmarks use.
+
+pub mod frame;
+pub mod link;
+pub mod mocap;
+pub mod rawlog;
+pub mod site;
+pub mod synthetic;
+pub mod tracker;
+pub mod units;
