@@ -15,12 +15,16 @@
 //! - [`rawlog`]: raw byte logs for replay.
 //! - [`mocap`]: BVH and ASF/AMC readers, forward kinematics to the sites.
 //! - [`synthetic`]: the built-in performer that the simulator and benchmarks use.
+//! - [`time`]: UTC timestamps.
 
 pub mod frame;
+pub mod labels;
 pub mod link;
 pub mod mocap;
+pub mod part;
 pub mod rawlog;
 pub mod site;
 pub mod synthetic;
+pub mod time;
 pub mod tracker;
 pub mod units;

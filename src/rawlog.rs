@@ -3,6 +3,10 @@
 //! Format (DESIGN.md): text header lines `# key: value` (protocol, sensors, baud, rate,
 //! started) ended by the line `# data`; then chunks of `u64 LE microseconds since start`,
 //! `u32 LE length`, and that many bytes as received.
+//!
+//! A chunk of length zero is a *mark*: the link writes one when the device's start-up
+//! dialogue is over and frames begin, so that a replay can answer the dialogue live and
+//! then play back only what followed (gpsd's regression logs work the same way).
 
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, BufWriter, Read, Write};
@@ -45,6 +49,18 @@ impl RawLogWriter {
         }
     }
 
+    /// Writes a zero-length chunk: the start-up dialogue ended here.
+    pub fn mark(&mut self) {
+        if self.error.is_some() {
+            return;
+        }
+        let us = self.start.elapsed().as_micros() as u64;
+        let r = self.out.write_all(&us.to_le_bytes()).and_then(|_| self.out.write_all(&0u32.to_le_bytes()));
+        if let Err(e) = r {
+            self.error = Some(e);
+        }
+    }
+
     /// Flushes the log; returns the first error met while writing, if any.
     pub fn finish(mut self) -> io::Result<()> {
         if let Some(e) = self.error.take() {
@@ -75,6 +91,15 @@ pub enum RawLogError {
 impl RawLog {
     pub fn header(&self, key: &str) -> Option<&str> {
         self.headers.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
+    }
+
+    /// The chunks after the last mark (all of them when there is none): the frames part
+    /// of the capture.
+    pub fn data_chunks(&self) -> &[(u64, Vec<u8>)] {
+        match self.chunks.iter().rposition(|(_, b)| b.is_empty()) {
+            Some(i) => &self.chunks[i + 1..],
+            None => &self.chunks,
+        }
     }
 
     /// Reads a whole log, checking it.
@@ -145,17 +170,20 @@ mod tests {
         let path = dir.path().join("a.log");
         let mut w = RawLogWriter::create(&path, &[("protocol", "flock".into()), ("sensors", "15".into())]).unwrap();
         w.record(&[1, 2, 3]);
+        w.mark();
         w.record(&[0x80; 20]);
         w.finish().unwrap();
         let log = RawLog::read(&path).unwrap();
         assert_eq!(log.header("protocol"), Some("flock"));
-        assert_eq!(log.chunks.len(), 2);
+        assert_eq!(log.chunks.len(), 3);
         assert_eq!(log.chunks[0].1, vec![1, 2, 3]);
-        assert!(log.chunks[0].0 <= log.chunks[1].0);
+        assert!(log.chunks[0].0 <= log.chunks[2].0);
+        assert_eq!(log.data_chunks().len(), 1);
+        assert_eq!(log.data_chunks()[0].1, vec![0x80; 20]);
 
         let bytes = std::fs::read(&path).unwrap();
         std::fs::write(&path, &bytes[..bytes.len() - 5]).unwrap();
         let e = RawLog::read(&path).unwrap_err().to_string();
-        assert!(e.contains("chunk 1") && e.contains("truncated"), "{e}");
+        assert!(e.contains("chunk 2") && e.contains("truncated"), "{e}");
     }
 }

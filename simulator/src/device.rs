@@ -33,4 +33,11 @@ pub trait Device: Send {
 
     /// The number of sensors (receivers or stations) the device reports.
     fn sensors(&self) -> usize;
+
+    /// How many queries (Flock EXAMINE, Liberty who-am-I / station map) the device has
+    /// answered. A log replay starts at the first measurement after a query: that is where
+    /// every host's start-up dialogue ends and its frames begin.
+    fn queries_answered(&self) -> u64 {
+        0
+    }
 }
