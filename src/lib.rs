@@ -18,12 +18,14 @@
 //! - [`time`]: UTC timestamps.
 
 pub mod frame;
+pub mod key;
 pub mod labels;
 pub mod link;
 pub mod mocap;
 pub mod part;
 pub mod rawlog;
 pub mod site;
+pub mod standardize;
 pub mod synthetic;
 pub mod time;
 pub mod tracker;
