@@ -1,1 +1,0 @@
-//! Flock of Birds.
