@@ -143,7 +143,8 @@ pub struct FlockDevice {
 const MASTER: u8 = 1;
 
 impl FlockDevice {
-    /// A flock of `config.sensors` receivers and the optional ERC, powered on. A
+    /// A flock of `config.sensors` receivers and the optional ERC, powered on (see
+    /// [`FlockDevice::power_on`]). A
     /// configuration beyond 30 units is cut to 30; an ERC address beyond the flock
     /// moves to its last address.
     pub fn new(config: FlockDeviceConfig) -> FlockDevice {
@@ -168,7 +169,7 @@ impl FlockDevice {
             erc,
             ..config
         };
-        let mut dev = FlockDevice {
+        FlockDevice {
             rate_hz: config.rate_hz.clamp(RATE_RANGE_HZ.0, RATE_RANGE_HZ.1),
             config,
             units,
@@ -183,26 +184,14 @@ impl FlockDevice {
             configured: n_units as u8,
             autoconfigured: false,
             error: 0,
-        };
-        dev.power_on();
-        dev
+        }
     }
 
     /// Back to the power-on state (what the RTS reset does): group mode off, not
-    /// streaming, every unit at POSITION/ANGLES, forward hemisphere, 36 in, no button.
+    /// streaming, every unit at POSITION/ANGLES, forward hemisphere, 36 in, no button,
+    /// all units running but not auto-configured.
     pub fn power_on(&mut self) {
-        for u in &mut self.units {
-            *u = Unit::power_on(u.receiver, u.erc);
-        }
-        self.parser.reset();
-        self.group = false;
-        self.streaming = None;
-        self.asleep = false;
-        self.report = ReportRate::Every1;
-        self.rate_hz = self.config.rate_hz.clamp(RATE_RANGE_HZ.0, RATE_RANGE_HZ.1);
-        self.configured = self.units.len() as u8;
-        self.autoconfigured = false;
-        self.error = 0;
+        *self = FlockDevice::new(self.config.clone());
     }
 
     /// The configuration, as normalized by [`FlockDevice::new`].
@@ -258,15 +247,15 @@ impl FlockDevice {
         !self.asleep && (1..=self.configured).contains(&address)
     }
 
-    /// The units a command applies to: the prefixed one, or all of them.
-    fn targets(&mut self, prefix: Option<u8>) -> &mut [Unit] {
+    /// Applies `f` to the prefixed unit (none if there is no such unit), or to every unit.
+    fn apply(&mut self, prefix: Option<u8>, f: impl FnMut(&mut Unit)) {
         match prefix {
-            Some(a) if (1..=self.units.len()).contains(&(a as usize)) => {
-                let i = a as usize - 1;
-                &mut self.units[i..=i]
-            }
-            Some(_) => &mut [],
-            None => &mut self.units,
+            Some(a) => self
+                .units
+                .get_mut((a as usize).wrapping_sub(1))
+                .into_iter()
+                .for_each(f),
+            None => self.units.iter_mut().for_each(f),
         }
     }
 
@@ -315,6 +304,9 @@ impl FlockDevice {
         }
     }
 
+    /// Parameter 0 in the bit layout the drivers decode: master, initialized (after
+    /// auto-configuration), error, running, expanded addressing, sleeping, format code and
+    /// streaming. Group mode has no bit there; it is parameter 35.
     fn bird_status(&self, address: u8, unit: &Unit) -> u16 {
         let mut w = (unit.format.status_code() << 1) & status::FORMAT_MASK;
         let flags = [
@@ -401,14 +393,9 @@ impl FlockDevice {
 
     fn change(&mut self, prefix: Option<u8>, setting: Setting) {
         match setting {
-            Setting::PositionScaling(s) => {
-                self.targets(prefix).iter_mut().for_each(|u| u.scaling = s)
-            }
-            Setting::Filter(f) => self.targets(prefix).iter_mut().for_each(|u| u.filter = f),
-            Setting::Hemisphere(h) => self
-                .targets(prefix)
-                .iter_mut()
-                .for_each(|u| u.hemisphere = h),
+            Setting::PositionScaling(s) => self.apply(prefix, |u| u.scaling = s),
+            Setting::Filter(f) => self.apply(prefix, |u| u.filter = f),
+            Setting::Hemisphere(h) => self.apply(prefix, |u| u.hemisphere = h),
             Setting::MeasurementRateCount(c) => self.set_rate(rate_of_count(c, CRYSTAL_MHZ)),
             Setting::MeasurementRate(w) => self.set_rate(measurement_rate_hz(w)),
             Setting::GroupMode(on) => self.group = on,
@@ -441,12 +428,9 @@ impl FlockDevice {
             Command::StopStream => self.streaming = None,
             Command::Run => self.asleep = false,
             Command::Sleep => self.asleep = true,
-            Command::Hemisphere(h) => self
-                .targets(prefix)
-                .iter_mut()
-                .for_each(|u| u.hemisphere = h),
-            Command::ButtonMode(on) => self.targets(prefix).iter_mut().for_each(|u| u.button = on),
-            Command::Format(f) => self.targets(prefix).iter_mut().for_each(|u| u.format = f),
+            Command::Hemisphere(h) => self.apply(prefix, |u| u.hemisphere = h),
+            Command::ButtonMode(on) => self.apply(prefix, |u| u.button = on),
+            Command::Format(f) => self.apply(prefix, |u| u.format = f),
             Command::Examine(p) => {
                 if let Some(reply) = self.examine(target, p) {
                     reply.encode(out);
@@ -463,23 +447,19 @@ impl FlockDevice {
             }
             Command::ReferenceFrame1(w) => {
                 let q = rotation_of_sin_cos_words(w);
-                self.targets(prefix)
-                    .iter_mut()
-                    .for_each(|u| u.reference = q);
+                self.apply(prefix, |u| u.reference = q)
             }
             Command::ReferenceFrame2(w) => {
                 let q = rotation_of_angle_words(w);
-                self.targets(prefix)
-                    .iter_mut()
-                    .for_each(|u| u.reference = q);
+                self.apply(prefix, |u| u.reference = q)
             }
             Command::AngleAlign1(w) => {
                 let q = rotation_of_sin_cos_words(w);
-                self.targets(prefix).iter_mut().for_each(|u| u.align = q);
+                self.apply(prefix, |u| u.align = q)
             }
             Command::AngleAlign2(w) => {
                 let q = rotation_of_angle_words(w);
-                self.targets(prefix).iter_mut().for_each(|u| u.align = q);
+                self.apply(prefix, |u| u.align = q)
             }
         }
     }
@@ -1024,6 +1004,11 @@ mod tests {
         send(&mut dev, &mut s, b"/");
         assert_eq!(dev.unit(2).map(|u| u.format), Some(Format::PositionAngles));
         assert_eq!(dev.unit(1).map(|u| u.format), Some(Format::Position));
+        // Power-on (the RTS reset) forgets everything the host set.
+        dev.power_on();
+        assert!(!dev.group_mode());
+        assert_eq!(dev.unit(1).map(|u| u.format), Some(Format::PositionAngles));
+        assert_eq!(dev.full_scale_in(1), 36.0);
     }
 
     #[test]

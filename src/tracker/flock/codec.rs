@@ -354,31 +354,20 @@ impl Codec {
     /// The record's numbers from its data bytes (`2 × words` bytes, phasing bit ignored),
     /// in the device's units; `None` if `data` is too short.
     pub fn decode_values(&self, format: Format, data: &[u8]) -> Option<RecordValues> {
-        let data = data.get(..2 * format.words())?;
-        let mut vals = [0.0; 12];
-        for (i, pair) in data.chunks_exact(2).enumerate() {
-            let v = decode_word(pair[0], pair[1]);
-            vals[i] = match word_kind(format, i) {
-                WordKind::Position => self.from_word(v, self.full_scale_in),
-                WordKind::Angle => self.from_word(v, ANGLE_FULL_SCALE_DEG),
-                WordKind::Element => self.from_word(v, 1.0),
-            };
-        }
-        Some(vals)
+        Some(self.scale_words(format, &record_words(format, data)?))
     }
 
     /// Decodes one record's data bytes into a valid sample (metres, sensor → tracker
     /// quaternion). `None` when the bytes cannot be a device record: too short, or a
     /// quaternion / matrix that is not a rotation (the lexer counts it as rejected).
     pub fn decode_record(&self, format: Format, data: &[u8]) -> Option<Sample> {
-        let vals = self.decode_values(format, data)?;
+        let words = record_words(format, data)?;
+        let vals = self.scale_words(format, &words);
         let mut sample = Sample::valid(Pose::IDENTITY);
         let mut n = 0;
         if format.has_position() {
             sample.pose.pos = Vec3::new(vals[0], vals[1], vals[2]) * INCH;
-            sample.saturated = data[..6]
-                .chunks_exact(2)
-                .any(|p| is_saturated_word(decode_word(p[0], p[1])));
+            sample.saturated = words[..3].iter().any(|&v| is_saturated_word(v));
             n = 3;
         }
         sample.pose.rot = match format.orientation() {
@@ -388,6 +377,19 @@ impl Codec {
             Orientation::Quaternion => self.rotation_of_quat(&vals[n..n + 4])?,
         };
         Some(sample)
+    }
+
+    /// The words' values in the device's units.
+    fn scale_words(&self, format: Format, words: &[i16; 12]) -> RecordValues {
+        let mut vals = [0.0; 12];
+        for (i, (val, &v)) in vals.iter_mut().zip(words).take(format.words()).enumerate() {
+            *val = match word_kind(format, i) {
+                WordKind::Position => self.from_word(v, self.full_scale_in),
+                WordKind::Angle => self.from_word(v, ANGLE_FULL_SCALE_DEG),
+                WordKind::Element => self.from_word(v, 1.0),
+            };
+        }
+        vals
     }
 
     /// The quaternion the device sends for a sensor → tracker rotation, scalar part ≥ 0.
@@ -458,6 +460,16 @@ pub fn encode_record(
     button: Option<u8>,
 ) -> bool {
     Codec::new(full_scale_in).encode_record(out, format, pose, address, button)
+}
+
+/// The words of a record's data bytes; `None` if `data` is too short.
+fn record_words(format: Format, data: &[u8]) -> Option<[i16; 12]> {
+    let data = data.get(..2 * format.words())?;
+    let mut words = [0i16; 12];
+    for (w, pair) in words.iter_mut().zip(data.chunks_exact(2)) {
+        *w = decode_word(pair[0], pair[1]);
+    }
+    Some(words)
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]

@@ -23,10 +23,14 @@ impl ModelId {
         ModelId(id)
     }
 
-    /// The id as text, trailing spaces and NULs removed, non-ASCII replaced.
+    /// The id as text, trailing spaces and NULs removed, other non-printables as `?`.
     pub fn text(&self) -> String {
-        let s: String = self
+        let end = self
             .0
+            .iter()
+            .rposition(|&b| b != b' ' && b != 0)
+            .map_or(0, |i| i + 1);
+        self.0[..end]
             .iter()
             .map(|&b| {
                 if b.is_ascii_graphic() || b == b' ' {
@@ -35,8 +39,7 @@ impl ModelId {
                     '?'
                 }
             })
-            .collect();
-        s.trim_end_matches([' ', '?']).to_string()
+            .collect()
     }
 }
 

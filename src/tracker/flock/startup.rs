@@ -1,8 +1,11 @@
 //! The host's start-up dialogue, the session it yields, and shutdown.
 //!
-//! The order is VRPN's, which real flocks are known to accept; the one addition is that a
-//! super-expanded flock (learned from parameter 19) gets its per-bird commands again with
-//! `0xA0, addr` prefixes, since the one-byte prefixes sent before are not its form.
+//! The order is VRPN's, which real flocks are known to accept, with three additions: the
+//! button mode goes to every bird with its format and hemisphere (it changes the record
+//! length, so it is not left to whatever state the device was in); a super-expanded flock
+//! (learned from parameter 19) gets its per-bird commands again with `0xA0, addr` prefixes,
+//! since the one-byte prefixes sent before are not its form; and the software revision is
+//! read with the other optional parameters (crystal, measurement rate, model id).
 
 use super::codec::{Codec, QuatConvention, RecordLayout, ScaleDivisor, FULL_SCALE_ERC_IN};
 use super::command::{
