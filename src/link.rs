@@ -69,10 +69,12 @@ impl LinkConfig {
     pub fn budget(&self) -> Budget {
         let (bytes_per_frame, wire_fps) = match self.protocol {
             Protocol::Flock => (
-                self.flock.bytes_per_frame(self.sensors),
+                self.flock.layout().len() * self.sensors,
                 match self.mode {
                     Mode::Poll => self.fps,
-                    Mode::Stream => self.flock.stream_rate_hz(),
+                    // Before the dialogue the device's rate is its default; the session's
+                    // own figure is checked again after start-up.
+                    Mode::Stream => flock::DEFAULT_MEASUREMENT_RATE_HZ as f64 / self.flock.report.divisor() as f64,
                 },
             ),
             Protocol::Liberty => (
@@ -331,7 +333,16 @@ impl Session {
 
     fn describe(&self) -> String {
         match self {
-            Session::Flock(s) => format!("{s}"),
+            Session::Flock(s) => format!(
+                "Flock of Birds {}, {} receivers at FBB {:?}, ERC {}, {:?} addressing, full scale {} in, {} Hz",
+                s.model_id(),
+                s.receivers().len(),
+                s.receivers(),
+                s.erc().map_or("none".to_string(), |a| a.to_string()),
+                s.addressing(),
+                s.full_scale_in(),
+                s.measurement_rate_hz()
+            ),
             Session::Liberty(s) => format!("{s}"),
         }
     }

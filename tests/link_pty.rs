@@ -96,7 +96,7 @@ fn flock_stream_mode_at_a_report_rate_that_fits() {
     let rt = runtime();
     let mut cfg = link_config(&link, Protocol::Flock, 15);
     cfg.mode = Mode::Stream;
-    cfg.flock.report = buyofu::tracker::flock::ReportRate::Every2nd;
+    cfg.flock.report = buyofu::tracker::flock::ReportRate::Every2;
     cfg.check_budget().expect("fits");
     let origin = transmitter_position(cfg.flock.hemisphere);
     let (h, rx) = start_link(&rt, cfg);

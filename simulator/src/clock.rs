@@ -7,8 +7,9 @@ use std::time::{Duration, Instant};
 pub enum Clock {
     /// Device time = wall time since start × speed.
     Timed { start: Instant, speed: f64 },
-    /// Device time advances one measurement period per measurement.
-    Lockstep { now_us: u64, step_us: u64 },
+    /// Device time advances one period per frame the device sends: a measurement period
+    /// per poll, the report period per streamed frame.
+    Lockstep { now_us: u64 },
 }
 
 impl Clock {
@@ -16,9 +17,9 @@ impl Clock {
         Clock::Timed { start: Instant::now(), speed: speed.max(1e-6) }
     }
 
-    /// Lock step at the device's measurement rate.
-    pub fn lockstep(rate_hz: f64) -> Clock {
-        Clock::Lockstep { now_us: 0, step_us: (1e6 / rate_hz.max(1e-3)).round() as u64 }
+    /// Lock step, starting at zero.
+    pub fn lockstep() -> Clock {
+        Clock::Lockstep { now_us: 0 }
     }
 
     /// Device time since power-on, microseconds.
@@ -29,10 +30,10 @@ impl Clock {
         }
     }
 
-    /// Called after each measurement: lock step moves on by one period.
-    pub fn measured(&mut self) {
-        if let Clock::Lockstep { now_us, step_us } = self {
-            *now_us += *step_us;
+    /// Called after the device sent a frame: lock step moves on by `period`.
+    pub fn advance(&mut self, period: Duration) {
+        if let Clock::Lockstep { now_us } = self {
+            *now_us += period.as_micros() as u64;
         }
     }
 
@@ -67,10 +68,10 @@ mod tests {
 
     #[test]
     fn lockstep_advances_per_measurement() {
-        let mut c = Clock::lockstep(100.0);
+        let mut c = Clock::lockstep();
         assert_eq!(c.now_us(), 0);
-        c.measured();
-        c.measured();
+        c.advance(Duration::from_millis(10));
+        c.advance(Duration::from_millis(10));
         assert_eq!(c.now_us(), 20_000);
         assert_eq!(c.wall_until(1_000_000), Duration::ZERO);
     }

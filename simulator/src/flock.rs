@@ -122,6 +122,8 @@ impl Unit {
 #[derive(Clone, Debug)]
 pub struct FlockDevice {
     config: FlockDeviceConfig,
+    /// EXAMINE commands answered (where a replay's start-up dialogue ends).
+    examined: u64,
     units: Vec<Unit>,
     receivers: Vec<u8>,
     erc: Option<u8>,
@@ -171,6 +173,7 @@ impl FlockDevice {
         };
         FlockDevice {
             rate_hz: config.rate_hz.clamp(RATE_RANGE_HZ.0, RATE_RANGE_HZ.1),
+            examined: 0,
             config,
             units,
             receivers,
@@ -432,6 +435,7 @@ impl FlockDevice {
             Command::ButtonMode(on) => self.apply(prefix, |u| u.button = on),
             Command::Format(f) => self.apply(prefix, |u| u.format = f),
             Command::Examine(p) => {
+                self.examined += 1;
                 if let Some(reply) = self.examine(target, p) {
                     reply.encode(out);
                 }
@@ -491,6 +495,10 @@ impl Device for FlockDevice {
 
     fn sensors(&self) -> usize {
         self.receivers.len()
+    }
+
+    fn queries_answered(&self) -> u64 {
+        self.examined
     }
 }
 

@@ -162,6 +162,8 @@ struct SimSensors {
     noise: Noise,
     rng: SmallRng,
     count: Arc<AtomicU64>,
+    /// How far a measurement moves lock-step time: the poll period or the stream period.
+    step: Duration,
 }
 
 impl Sensors for SimSensors {
@@ -182,8 +184,8 @@ impl Sensors for SimSensors {
         if self.noise != Noise::NONE {
             buyofu::synthetic::add_noise(&mut self.all[..self.n], &mut self.rng, self.noise.pos_m, self.noise.rot_rad);
         }
-        self.clock.measured();
         self.count.fetch_add(1, Ordering::Relaxed);
+        self.clock.advance(self.step);
         &self.all[..self.n]
     }
 }
@@ -211,7 +213,7 @@ impl Runner {
     fn new(cfg: SimConfig, device: Box<dyn Device>, feed: Feed, port: VirtualPort, path: Arc<Mutex<PathBuf>>, count: Arc<AtomicU64>) -> Runner {
         let clock = match cfg.pace {
             Pace::Speed(s) => Clock::timed(s),
-            Pace::Max => Clock::lockstep(cfg.rate_hz),
+            Pace::Max => Clock::lockstep(),
         };
         let n = device.sensors();
         let (source, replay) = match feed {
@@ -219,7 +221,7 @@ impl Runner {
             Feed::Replay(log) => (None, Some(Replay { log, next: 0, start_us: None })),
         };
         let all = vec![Pose::IDENTITY; source.as_ref().map_or(n, |s| s.sensors().max(n))];
-        let sensors = SimSensors { source, clock, all, n, noise: cfg.noise, rng: SmallRng::seed_from_u64(cfg.seed), count };
+        let sensors = SimSensors { source, clock, all, n, noise: cfg.noise, rng: SmallRng::seed_from_u64(cfg.seed), count, step: Duration::ZERO };
         Runner { cfg, device, sensors, replay, port: Some(port), path, report: SimReport::default(), next_stream_us: 0, out: Vec::with_capacity(4096) }
     }
 
@@ -250,6 +252,7 @@ impl Runner {
             self.report.bytes_in += n as u64;
             let queries = self.device.queries_answered();
             let measured = self.sensors.count.load(Ordering::Relaxed);
+            self.sensors.step = Duration::from_secs_f64(1.0 / self.cfg.rate_hz);
             self.device.on_input(&buf[..n], &mut self.sensors, &mut self.out);
             self.note_replay_start(queries, measured);
             self.stream()?;
@@ -303,6 +306,7 @@ impl Runner {
         while (lock && emitted == 0) || (!lock && self.sensors.clock.now_us() >= self.next_stream_us) {
             let measured = self.sensors.count.load(Ordering::Relaxed);
             let queries = self.device.queries_answered();
+            self.sensors.step = period;
             self.device.emit_stream(&mut self.sensors, &mut self.out);
             self.note_replay_start(queries, measured);
             self.next_stream_us += period.as_micros().max(1) as u64;
