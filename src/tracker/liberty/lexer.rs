@@ -21,7 +21,8 @@
 //! were both lost, so that one frame never mixes two measurements.
 
 use super::record::{
-    decode_record, is_record_start, ItemList, LibertyUnits, RecordError, StationSet, MAX_RECORD, MAX_STATIONS,
+    decode_record, is_record_start, ItemList, LibertyUnits, RecordError, StationSet, MAX_RECORD,
+    MAX_STATIONS,
 };
 use crate::frame::{monotonic_ns, Frame, Sample};
 use crate::tracker::{Lexer, LexerStats};
@@ -30,7 +31,9 @@ use crate::tracker::{Lexer, LexerStats};
 /// after a rescan, so two records' worth never overflows.
 const WINDOW: usize = 2 * MAX_RECORD + 4;
 
-/// What one look at the window found.
+/// What one look at the window found. The frame travels by value on purpose: boxing it
+/// would allocate per frame.
+#[allow(clippy::large_enum_variant)]
 enum Step {
     /// The window is a valid prefix; wait for bytes.
     NeedMore,
@@ -147,11 +150,10 @@ impl LibertyLexer {
 
     /// Puts a record of active `station` into the frame (invalid for a rejected one).
     fn place(&mut self, station: u8, sample: Sample, counter: Option<u32>) -> Option<Frame> {
-        let Some(index) = self.stations.index_of(station) else {
-            return None;
-        };
+        let index = self.stations.index_of(station)?;
         let mut out = None;
-        let new_count = matches!((counter, self.frame.device_counter), (Some(c), Some(f)) if c != f);
+        let new_count =
+            matches!((counter, self.frame.device_counter), (Some(c), Some(f)) if c != f);
         if self.in_progress && (station <= self.prev_station || new_count) {
             out = Some(self.take_frame());
         }

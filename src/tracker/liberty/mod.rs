@@ -7,7 +7,7 @@
 //!   [`encode_record`] / [`decode_record`] (and the ASCII forms).
 //! - [`command`]: [`Command`] with [`Command::encode`], and the device's [`CommandParser`].
 //! - [`lexer`]: [`LibertyLexer`], the byte-at-a-time frame assembler.
-//! - [`host`]: [`startup`], [`LibertySession`], [`shutdown`].
+//! - [`host`]: [`startup`], [`LibertySession`], [`shutdown`], [`reset`].
 //!
 //! # Wire format
 //!
@@ -58,12 +58,13 @@ pub mod lexer;
 pub mod record;
 
 pub use command::{Command, CommandParser, Filter, OutputFormat, StationSel};
-pub use host::{shutdown, startup, LibertySession, LibertySetup};
+pub use host::{reset, shutdown, startup, LibertySession, LibertySetup};
 pub use lexer::LibertyLexer;
 pub use record::{
     bytes_per_station, decode_ascii_record, decode_record, decode_station_map, encode_ascii_record,
-    encode_ascii_station_map, encode_record, encode_station_map, Header, Item, ItemList, LibertyError, LibertyUnits,
-    Preamble, Record, RecordError, StationMap, StationSet, HEADER_LEN, MAX_ITEMS, MAX_STATIONS, RATE_HZ,
+    encode_ascii_station_map, encode_record, encode_station_map, Header, Item, ItemList,
+    LibertyError, LibertyUnits, Preamble, Record, RecordError, StationMap, StationSet, HEADER_LEN,
+    MAX_ITEMS, MAX_STATIONS, RATE_HZ,
 };
 
 #[cfg(test)]

@@ -125,7 +125,12 @@ impl Item {
 /// Bytes of one station's binary record for an output list given as `O` codes: the header
 /// plus the items. Codes the Liberty does not define count 0 (start-up refuses them).
 pub fn bytes_per_station(items: &[u8]) -> usize {
-    HEADER_LEN + items.iter().filter_map(|&c| Item::from_code(c)).map(Item::size).sum::<usize>()
+    HEADER_LEN
+        + items
+            .iter()
+            .filter_map(|&c| Item::from_code(c))
+            .map(Item::size)
+            .sum::<usize>()
 }
 
 /// Errors of Liberty configuration values (item lists, station numbers).
@@ -151,7 +156,8 @@ pub struct ItemList {
 
 impl ItemList {
     /// The factory default list `O*,2,4,1`: position, Euler, CR LF (34 bytes a record).
-    pub const FACTORY: ItemList = ItemList::from_items_const(&[Item::Position, Item::Euler, Item::CrLf]);
+    pub const FACTORY: ItemList =
+        ItemList::from_items_const(&[Item::Position, Item::Euler, Item::CrLf]);
     /// The daemon's default list `2,4,9`: position, Euler, frame count (36 bytes a record).
     /// The frame count replaces CR LF so that the host can detect lost measurements.
     pub const DAEMON: ItemList =
@@ -164,7 +170,10 @@ impl ItemList {
             out[i] = items[i];
             i += 1;
         }
-        ItemList { len: items.len() as u8, items: out }
+        ItemList {
+            len: items.len() as u8,
+            items: out,
+        }
     }
 
     /// A list of the given items (1 to [`MAX_ITEMS`]).
@@ -412,7 +421,8 @@ impl StationSet {
     /// The sensor index of a station: its rank among the set's stations in ascending order
     /// (DESIGN.md, Conventions: Sensors).
     pub fn index_of(self, station: u8) -> Option<usize> {
-        self.contains(station).then(|| (self.0 & ((1u32 << (station - 1)) - 1) as u16).count_ones() as usize)
+        self.contains(station)
+            .then(|| (self.0 & ((1u32 << (station - 1)) - 1) as u16).count_ones() as usize)
     }
 
     /// The highest station: its record completes a frame.
@@ -454,8 +464,15 @@ pub struct StationMap {
 /// Appends the binary station map: header `LY`, station 0, command 0x15, error 0,
 /// reserved 0, size 4; then u16 LE detected and u16 LE active bit maps (bit 0 = station 1).
 pub fn encode_station_map(map: &StationMap, out: &mut Vec<u8>) {
-    Header { preamble: Preamble::Liberty, station: 0, command: CMD_STATION_MAP, error: 0, reserved: 0, size: 4 }
-        .write(out);
+    Header {
+        preamble: Preamble::Liberty,
+        station: 0,
+        command: CMD_STATION_MAP,
+        error: 0,
+        reserved: 0,
+        size: 4,
+    }
+    .write(out);
     out.extend_from_slice(&map.detected.bits().to_le_bytes());
     out.extend_from_slice(&map.active.bits().to_le_bytes());
 }
@@ -469,7 +486,10 @@ pub fn is_station_map_start(bytes: &[u8]) -> bool {
 /// Reads a binary station map from the first [`STATION_MAP_LEN`] bytes.
 pub fn decode_station_map(bytes: &[u8]) -> Result<StationMap, RecordError> {
     if bytes.len() < STATION_MAP_LEN {
-        return Err(RecordError::Short { need: STATION_MAP_LEN, got: bytes.len() });
+        return Err(RecordError::Short {
+            need: STATION_MAP_LEN,
+            got: bytes.len(),
+        });
     }
     if !is_station_map_start(bytes) {
         return Err(RecordError::BadHeader);
@@ -479,14 +499,22 @@ pub fn decode_station_map(bytes: &[u8]) -> Result<StationMap, RecordError> {
         return Err(RecordError::DeviceError(h.error));
     }
     let word = |i: usize| u16::from_le_bytes([bytes[i], bytes[i + 1]]);
-    Ok(StationMap { detected: StationSet(word(HEADER_LEN)), active: StationSet(word(HEADER_LEN + 2)) })
+    Ok(StationMap {
+        detected: StationSet(word(HEADER_LEN)),
+        active: StationSet(word(HEADER_LEN + 2)),
+    })
 }
 
 /// Appends the ASCII station map: `00U ` (station 00, the letter of ^U, no error), the
 /// detected and the active bit maps as 4 upper-case hex digits each, separated by a space,
 /// and CR LF: `00U 000F 000F\r\n`.
 pub fn encode_ascii_station_map(map: &StationMap, out: &mut Vec<u8>) {
-    let _ = write!(out, "00U {:04X} {:04X}\r\n", map.detected.bits(), map.active.bits());
+    let _ = write!(
+        out,
+        "00U {:04X} {:04X}\r\n",
+        map.detected.bits(),
+        map.active.bits()
+    );
 }
 
 /// One station's measurement as a record carries it, in the code's units.
@@ -570,16 +598,26 @@ fn direction_cosines(q: Quat) -> [f32; 9] {
 }
 
 fn matrix_from_rows(v: &[f32; 9]) -> Mat3 {
-    Mat3::from_cols(Vec3::new(v[0], v[3], v[6]), Vec3::new(v[1], v[4], v[7]), Vec3::new(v[2], v[5], v[8]))
+    Mat3::from_cols(
+        Vec3::new(v[0], v[3], v[6]),
+        Vec3::new(v[1], v[4], v[7]),
+        Vec3::new(v[2], v[5], v[8]),
+    )
 }
 
 /// The rotation of direction cosines (row-major), if the matrix is a rotation.
 fn quat_from_direction_cosines(v: &[f32; 9], item: u8) -> Result<Quat, RecordError> {
     let m = matrix_from_rows(v);
     let err = m.transpose() * m - Mat3::IDENTITY;
-    let worst = err.to_cols_array().iter().fold(0.0f32, |a, e| a.max(e.abs()));
+    let worst = err
+        .to_cols_array()
+        .iter()
+        .fold(0.0f32, |a, e| a.max(e.abs()));
     if worst > UNIT_TOLERANCE || m.determinant() <= 0.0 {
-        return Err(RecordError::Implausible { item, why: "direction cosines are not a rotation" });
+        return Err(RecordError::Implausible {
+            item,
+            why: "direction cosines are not a rotation",
+        });
     }
     Ok(Quat::from_mat3(&m).normalize())
 }
@@ -587,21 +625,30 @@ fn quat_from_direction_cosines(v: &[f32; 9], item: u8) -> Result<Quat, RecordErr
 fn quat_from_wxyz(v: [f32; 4], item: u8) -> Result<Quat, RecordError> {
     let q = Quat::from_xyzw(v[1], v[2], v[3], v[0]);
     if (q.length() - 1.0).abs() > UNIT_TOLERANCE {
-        return Err(RecordError::Implausible { item, why: "quaternion is not of unit length" });
+        return Err(RecordError::Implausible {
+            item,
+            why: "quaternion is not of unit length",
+        });
     }
     Ok(q.normalize())
 }
 
 fn check_position(p: [f32; 3], item: u8) -> Result<Vec3, RecordError> {
     if p.iter().any(|c| c.abs() > POSITION_LIMIT) {
-        return Err(RecordError::Implausible { item, why: "position out of range" });
+        return Err(RecordError::Implausible {
+            item,
+            why: "position out of range",
+        });
     }
     Ok(Vec3::from(p))
 }
 
 fn quat_from_euler(e: [f32; 3], item: u8) -> Result<Quat, RecordError> {
     if e.iter().any(|a| a.abs() > ANGLE_LIMIT) {
-        return Err(RecordError::Implausible { item, why: "Euler angle out of range" });
+        return Err(RecordError::Implausible {
+            item,
+            why: "Euler angle out of range",
+        });
     }
     Ok(units::quat_from_euler_deg(e[0], e[1], e[2]))
 }
@@ -618,7 +665,10 @@ pub fn encode_record(rec: &Record, items: &ItemList, units: LibertyUnits, out: &
         size: items.payload_len() as u16,
     }
     .write(out);
-    let put = |out: &mut Vec<u8>, vals: &[f32]| vals.iter().for_each(|v| out.extend_from_slice(&v.to_le_bytes()));
+    let put = |out: &mut Vec<u8>, vals: &[f32]| {
+        vals.iter()
+            .for_each(|v| out.extend_from_slice(&v.to_le_bytes()))
+    };
     let pos = rec.pose.pos / units.metres();
     let q = rec.pose.rot;
     for item in items.items() {
@@ -647,6 +697,70 @@ fn orientation_rank(item: Item) -> u8 {
     }
 }
 
+/// Collects a pose from the numeric items of one record (binary or ASCII): the first
+/// position item, the best-ranked orientation item. Every item is checked, used or not.
+struct PoseBuilder {
+    pose: Pose,
+    have_pos: bool,
+    rot_rank: u8,
+    metres: f32,
+}
+
+impl PoseBuilder {
+    fn new(units: LibertyUnits) -> PoseBuilder {
+        PoseBuilder {
+            pose: Pose::IDENTITY,
+            have_pos: false,
+            rot_rank: 0,
+            metres: units.metres(),
+        }
+    }
+
+    /// Adds a position or orientation item's values (`v[..item.size() / 4]`).
+    fn add(&mut self, item: Item, v: &[f32; 9]) -> Result<(), RecordError> {
+        let code = item.code();
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(RecordError::NotFinite { item: code });
+        }
+        let q = match item {
+            Item::Position | Item::PositionExt => {
+                let p = check_position([v[0], v[1], v[2]], code)?;
+                if !self.have_pos {
+                    self.pose.pos = p * self.metres;
+                    self.have_pos = true;
+                }
+                return Ok(());
+            }
+            Item::Quaternion => quat_from_wxyz([v[0], v[1], v[2], v[3]], code)?,
+            Item::DirectionCosines => quat_from_direction_cosines(v, code)?,
+            Item::Euler | Item::EulerExt => quat_from_euler([v[0], v[1], v[2]], code)?,
+            _ => return Ok(()),
+        };
+        if orientation_rank(item) > self.rot_rank {
+            self.pose.rot = q;
+            self.rot_rank = orientation_rank(item);
+        }
+        Ok(())
+    }
+}
+
+/// Whether an item carries f32 values (position or orientation).
+fn is_numeric(item: Item) -> bool {
+    matches!(
+        item,
+        Item::Position
+            | Item::PositionExt
+            | Item::Euler
+            | Item::EulerExt
+            | Item::DirectionCosines
+            | Item::Quaternion
+    )
+}
+
+fn le_u32(b: &[u8]) -> u32 {
+    u32::from_le_bytes([b[0], b[1], b[2], b[3]])
+}
+
 /// Decodes one binary record (the first `items.record_len()` bytes of `bytes`).
 ///
 /// The payload length comes from the output list, never from the header's size field;
@@ -657,10 +771,17 @@ fn orientation_rank(item: Item) -> u8 {
 ///
 /// Position comes from the first of items 2 and 3; orientation from the best of items
 /// 7, 6, 4/5 ([`Item::Quaternion`] first).
-pub fn decode_record(bytes: &[u8], items: &ItemList, units: LibertyUnits) -> Result<Record, RecordError> {
+pub fn decode_record(
+    bytes: &[u8],
+    items: &ItemList,
+    units: LibertyUnits,
+) -> Result<Record, RecordError> {
     let need = items.record_len();
     if bytes.len() < need {
-        return Err(RecordError::Short { need, got: bytes.len() });
+        return Err(RecordError::Short {
+            need,
+            got: bytes.len(),
+        });
     }
     if !is_record_start(&bytes[..4]) {
         return Err(RecordError::BadHeader);
@@ -668,7 +789,10 @@ pub fn decode_record(bytes: &[u8], items: &ItemList, units: LibertyUnits) -> Res
     let h = Header::parse(bytes).ok_or(RecordError::BadHeader)?;
     let expected = items.payload_len();
     if (1..=MAX_PAYLOAD).contains(&(h.size as usize)) && h.size as usize != expected {
-        return Err(RecordError::SizeMismatch { field: h.size, expected });
+        return Err(RecordError::SizeMismatch {
+            field: h.size,
+            expected,
+        });
     }
     if h.error != 0 && h.error != b' ' {
         return Err(RecordError::DeviceError(h.error));
@@ -683,53 +807,29 @@ pub fn decode_record(bytes: &[u8], items: &ItemList, units: LibertyUnits) -> Res
         frame_count: 0,
         distortion: 0,
     };
-    let mut have_pos = false;
-    let mut rot_rank = 0;
+    let mut pose = PoseBuilder::new(units);
     let mut at = HEADER_LEN;
     for &item in items.items() {
-        let code = item.code();
         let field = &bytes[at..at + item.size()];
         at += item.size();
-        let f = |k: usize| f32::from_le_bytes([field[4 * k], field[4 * k + 1], field[4 * k + 2], field[4 * k + 3]]);
-        let floats = |n: usize| -> Result<[f32; 9], RecordError> {
-            let mut v = [0.0f32; 9];
-            for (k, slot) in v.iter_mut().enumerate().take(n) {
-                *slot = f(k);
-                if !slot.is_finite() {
-                    return Err(RecordError::NotFinite { item: code });
-                }
-            }
-            Ok(v)
-        };
+        let bad_separator = RecordError::BadSeparator { item: item.code() };
         match item {
-            Item::Space if field != b" " => return Err(RecordError::BadSeparator { item: code }),
-            Item::CrLf if field != b"\r\n" => return Err(RecordError::BadSeparator { item: code }),
-            Item::Space | Item::CrLf => {}
-            Item::Position | Item::PositionExt => {
-                let v = floats(3)?;
-                let p = check_position([v[0], v[1], v[2]], code)?;
-                if !have_pos {
-                    rec.pose.pos = p * units.metres();
-                    have_pos = true;
+            Item::Space if field != b" " => return Err(bad_separator),
+            Item::CrLf if field != b"\r\n" => return Err(bad_separator),
+            Item::Timestamp => rec.timestamp_ms = le_u32(field),
+            Item::FrameCount => rec.frame_count = le_u32(field),
+            Item::Distortion => rec.distortion = le_u32(field) as i32,
+            _ if is_numeric(item) => {
+                let mut v = [0.0f32; 9];
+                for (slot, b) in v.iter_mut().zip(field.chunks_exact(4)) {
+                    *slot = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
                 }
+                pose.add(item, &v)?;
             }
-            Item::Euler | Item::EulerExt | Item::DirectionCosines | Item::Quaternion => {
-                let v = floats(9.min(item.size() / 4))?;
-                let q = match item {
-                    Item::Quaternion => quat_from_wxyz([v[0], v[1], v[2], v[3]], code)?,
-                    Item::DirectionCosines => quat_from_direction_cosines(&v, code)?,
-                    _ => quat_from_euler([v[0], v[1], v[2]], code)?,
-                };
-                if orientation_rank(item) > rot_rank {
-                    rec.pose.rot = q;
-                    rot_rank = orientation_rank(item);
-                }
-            }
-            Item::Timestamp => rec.timestamp_ms = u32::from_le_bytes([field[0], field[1], field[2], field[3]]),
-            Item::FrameCount => rec.frame_count = u32::from_le_bytes([field[0], field[1], field[2], field[3]]),
-            Item::Distortion => rec.distortion = i32::from_le_bytes([field[0], field[1], field[2], field[3]]),
+            _ => {}
         }
     }
+    rec.pose = pose.pose;
     Ok(rec)
 }
 
@@ -770,7 +870,9 @@ pub fn encode_ascii_record(rec: &Record, items: &ItemList, units: LibertyUnits, 
             Item::Position => fixed(out, &pos.to_array(), 3),
             Item::Euler => fixed(out, &units::euler_deg_from_quat(q), 3),
             Item::PositionExt => pos.to_array().iter().for_each(|&v| write_ext(out, v)),
-            Item::EulerExt => units::euler_deg_from_quat(q).iter().for_each(|&v| write_ext(out, v)),
+            Item::EulerExt => units::euler_deg_from_quat(q)
+                .iter()
+                .for_each(|&v| write_ext(out, v)),
             Item::DirectionCosines => fixed(out, &direction_cosines(q), 4),
             Item::Quaternion => fixed(out, &[q.w, q.x, q.y, q.z], 4),
             Item::Timestamp => {
@@ -789,7 +891,11 @@ pub fn encode_ascii_record(rec: &Record, items: &ItemList, units: LibertyUnits, 
 /// Decodes one ASCII record as [`encode_ascii_record`] writes it (`text` holds exactly one
 /// record). Numbers are read as whitespace-separated tokens, so field widths do not matter;
 /// the precision is that of the text. For tests and diagnostics: the daemon runs binary.
-pub fn decode_ascii_record(text: &[u8], items: &ItemList, units: LibertyUnits) -> Result<Record, RecordError> {
+pub fn decode_ascii_record(
+    text: &[u8],
+    items: &ItemList,
+    units: LibertyUnits,
+) -> Result<Record, RecordError> {
     if !text.is_ascii() {
         return Err(RecordError::Ascii("not ASCII"));
     }
@@ -799,7 +905,10 @@ pub fn decode_ascii_record(text: &[u8], items: &ItemList, units: LibertyUnits) -
     }
     let (head, body) = text.split_at(4);
     let hb = head.as_bytes();
-    let station: u8 = head[..2].trim().parse().map_err(|_| RecordError::Ascii("station is not a number"))?;
+    let station: u8 = head[..2]
+        .trim()
+        .parse()
+        .map_err(|_| RecordError::Ascii("station is not a number"))?;
     if !(1..=MAX_STATIONS).contains(&station) || !matches!(hb[2], CMD_CONTINUOUS | CMD_SINGLE) {
         return Err(RecordError::Ascii("bad station or command letter"));
     }
@@ -809,44 +918,26 @@ pub fn decode_ascii_record(text: &[u8], items: &ItemList, units: LibertyUnits) -
     let mut rec = Record::new(station, hb[2], Pose::IDENTITY);
     let mut tokens = body.split_ascii_whitespace();
     let mut next = || tokens.next().ok_or(RecordError::Ascii("too few numbers"));
-    let mut have_pos = false;
-    let mut rot_rank = 0;
+    let mut pose = PoseBuilder::new(units);
     for &item in items.items() {
-        let code = item.code();
         let int_err = |_| RecordError::Ascii("not an integer");
         match item {
-            Item::Space | Item::CrLf => {}
             Item::Timestamp => rec.timestamp_ms = next()?.parse().map_err(int_err)?,
             Item::FrameCount => rec.frame_count = next()?.parse().map_err(int_err)?,
             Item::Distortion => rec.distortion = next()?.parse().map_err(int_err)?,
-            _ => {
+            _ if is_numeric(item) => {
                 let mut v = [0.0f32; 9];
                 for slot in v.iter_mut().take(item.size() / 4) {
-                    *slot = next()?.parse().map_err(|_| RecordError::Ascii("not a number"))?;
-                    if !slot.is_finite() {
-                        return Err(RecordError::NotFinite { item: code });
-                    }
+                    *slot = next()?
+                        .parse()
+                        .map_err(|_| RecordError::Ascii("not a number"))?;
                 }
-                if matches!(item, Item::Position | Item::PositionExt) {
-                    let p = check_position([v[0], v[1], v[2]], code)?;
-                    if !have_pos {
-                        rec.pose.pos = p * units.metres();
-                        have_pos = true;
-                    }
-                    continue;
-                }
-                let q = match item {
-                    Item::Quaternion => quat_from_wxyz([v[0], v[1], v[2], v[3]], code)?,
-                    Item::DirectionCosines => quat_from_direction_cosines(&v, code)?,
-                    _ => quat_from_euler([v[0], v[1], v[2]], code)?,
-                };
-                if orientation_rank(item) > rot_rank {
-                    rec.pose.rot = q;
-                    rot_rank = orientation_rank(item);
-                }
+                pose.add(item, &v)?;
             }
+            _ => {}
         }
     }
+    rec.pose = pose.pose;
     if next().is_ok() {
         return Err(RecordError::Ascii("more numbers than the output list has"));
     }
