@@ -19,6 +19,9 @@
 //! and so does, when the list has item 9, a frame count other than the frame's: that
 //! tells two frames apart even when the last record of one and the first of the next
 //! were both lost, so that one frame never mixes two measurements.
+//!
+//! Liberty records carry floats, not full-scale words, so no sample is ever marked
+//! saturated (`saturated_samples` stays 0).
 
 use super::record::{
     decode_record, is_record_start, ItemList, LibertyUnits, RecordError, StationSet, MAX_RECORD,
