@@ -81,7 +81,7 @@ impl LinkConfig {
                 liberty::bytes_per_station(&self.liberty.items) * self.sensors,
                 match self.mode {
                     Mode::Poll => self.fps,
-                    Mode::Stream => liberty::MEASUREMENT_RATE_HZ,
+                    Mode::Stream => liberty::RATE_HZ,
                 },
             ),
         };
@@ -343,7 +343,7 @@ impl Session {
                 s.full_scale_in(),
                 s.measurement_rate_hz()
             ),
-            Session::Liberty(s) => format!("{s}"),
+            Session::Liberty(s) => format!("Polhemus Liberty '{}', stations {}, items {}, {:?}", s.who_am_i.trim(), s.stations, s.items, s.units),
         }
     }
 

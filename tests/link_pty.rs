@@ -110,7 +110,7 @@ fn flock_stream_mode_at_a_report_rate_that_fits() {
 fn liberty_8_stations_poll_30fps_with_frame_counts() {
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("tty");
-    let dev = Box::new(LibertyDevice::new(LibertyDeviceConfig { sensors: 8, rate_hz: 30.0, reset: Duration::from_millis(10) }));
+    let dev = Box::new(LibertyDevice::new(LibertyDeviceConfig { sensors: 8, rate_hz: 30.0, reset: Duration::from_millis(10), ..Default::default() }));
     let _sim = sim::spawn(sim_config(30.0, &link), dev, Feed::Motion(Box::new(Analytic { n: 8 }))).unwrap();
     let rt = runtime();
     let cfg = link_config(&link, Protocol::Liberty, 8);

@@ -111,7 +111,7 @@ impl Options {
                     bail!("--sensors {}: a Liberty has 1–16 stations", self.sensors);
                 }
                 let reset = Duration::from_secs(10).div_f64(if self.max { 1000.0 } else { self.speed.max(1e-3) });
-                Box::new(LibertyDevice::new(LibertyDeviceConfig { sensors: self.sensors, rate_hz: rate, reset }))
+                Box::new(LibertyDevice::new(LibertyDeviceConfig { sensors: self.sensors, rate_hz: rate, reset, ..Default::default() }))
             }
         })
     }

@@ -143,6 +143,8 @@ pub struct LibertyDevice {
     busy_until_us: u64,
     /// The frame count of the next streamed frame.
     stream_count: u32,
+    /// Who-am-I and station-map queries answered (where a replay's start-up ends).
+    queries: u64,
 }
 
 impl LibertyDevice {
@@ -161,6 +163,7 @@ impl LibertyDevice {
             timestamp_epoch_us: 0,
             busy_until_us: 0,
             stream_count: 0,
+            queries: 0,
         }
     }
 
@@ -298,7 +301,10 @@ impl LibertyDevice {
             Command::PositionFilter(f) => self.state.position_filter = f,
             Command::AttitudeFilter(f) => self.state.attitude_filter = f,
             Command::ResetTimestamp => self.timestamp_epoch_us = now,
-            Command::WhoAmI => out.extend_from_slice(self.who_am_i().as_bytes()),
+            Command::WhoAmI => {
+                self.queries += 1;
+                out.extend_from_slice(self.who_am_i().as_bytes())
+            }
             Command::StationMap => match self.state.format {
                 OutputFormat::Binary => encode_station_map(&self.station_map(), out),
                 OutputFormat::Ascii => encode_ascii_station_map(&self.station_map(), out),
@@ -345,6 +351,10 @@ impl Device for LibertyDevice {
 
     fn sensors(&self) -> usize {
         self.cfg.sensors
+    }
+
+    fn queries_answered(&self) -> u64 {
+        self.queries
     }
 }
 
