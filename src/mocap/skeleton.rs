@@ -62,12 +62,66 @@ impl Skeleton {
 
     /// Index of the joint called `name` (case-insensitive).
     pub fn find(&self, name: &str) -> Option<usize> {
-        self.joints.iter().position(|j| j.name.eq_ignore_ascii_case(name))
+        self.joints
+            .iter()
+            .position(|j| j.name.eq_ignore_ascii_case(name))
     }
 
     /// Indices of the children of joint `i`.
     pub fn children(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
-        self.joints.iter().enumerate().filter(move |(_, j)| j.parent == Some(i)).map(|(k, _)| k)
+        self.joints
+            .iter()
+            .enumerate()
+            .filter(move |(_, j)| j.parent == Some(i))
+            .map(|(k, _)| k)
+    }
+
+    /// The parent of joint `i` (None for the root or an index out of range).
+    pub fn parent(&self, i: usize) -> Option<usize> {
+        self.joints.get(i).and_then(|j| j.parent)
+    }
+
+    /// True when `a` is `b` or one of `b`'s ancestors.
+    pub fn is_ancestor(&self, a: usize, b: usize) -> bool {
+        let mut k = Some(b);
+        while let Some(i) = k {
+            if i == a {
+                return true;
+            }
+            k = self.parent(i);
+        }
+        false
+    }
+
+    /// The child of `a` on the way down to its descendant `b` (None unless `b` lies strictly
+    /// below `a`).
+    pub fn child_toward(&self, a: usize, b: usize) -> Option<usize> {
+        let mut k = b;
+        while let Some(p) = self.parent(k) {
+            if p == a {
+                return Some(k);
+            }
+            k = p;
+        }
+        None
+    }
+
+    /// Global poses of the rest pose (every local rotation the identity, root at the origin
+    /// plus its offset). `out` must have one entry per joint. No allocation.
+    pub fn rest_pose(&self, out: &mut [Pose]) {
+        debug_assert_eq!(out.len(), self.joints.len());
+        for (i, j) in self.joints.iter().enumerate() {
+            out[i] = match j.parent {
+                None => Pose {
+                    pos: j.offset,
+                    rot: Quat::IDENTITY,
+                },
+                Some(p) => Pose {
+                    pos: out[p].pos + j.offset,
+                    rot: Quat::IDENTITY,
+                },
+            };
+        }
     }
 
     /// Global poses of every joint for a root translation and per-joint local rotations.
@@ -77,10 +131,16 @@ impl Skeleton {
         debug_assert_eq!(out.len(), self.joints.len());
         for (i, j) in self.joints.iter().enumerate() {
             out[i] = match j.parent {
-                None => Pose { pos: root + j.offset, rot: local[i] },
+                None => Pose {
+                    pos: root + j.offset,
+                    rot: local[i],
+                },
                 Some(p) => {
                     let parent = out[p];
-                    Pose { pos: parent.pos + parent.rot * j.offset, rot: (parent.rot * local[i]).normalize() }
+                    Pose {
+                        pos: parent.pos + parent.rot * j.offset,
+                        rot: (parent.rot * local[i]).normalize(),
+                    }
                 }
             };
         }
@@ -127,9 +187,21 @@ mod tests {
 
     fn arm() -> Skeleton {
         Skeleton::new(vec![
-            Joint { name: "root".into(), parent: None, offset: Vec3::ZERO },
-            Joint { name: "shoulder".into(), parent: Some(0), offset: Vec3::new(0.0, 0.2, 0.0) },
-            Joint { name: "elbow".into(), parent: Some(1), offset: Vec3::new(0.3, 0.0, 0.0) },
+            Joint {
+                name: "root".into(),
+                parent: None,
+                offset: Vec3::ZERO,
+            },
+            Joint {
+                name: "shoulder".into(),
+                parent: Some(0),
+                offset: Vec3::new(0.0, 0.2, 0.0),
+            },
+            Joint {
+                name: "elbow".into(),
+                parent: Some(1),
+                offset: Vec3::new(0.3, 0.0, 0.0),
+            },
         ])
         .unwrap()
     }
@@ -139,7 +211,11 @@ mod tests {
         let s = arm();
         let turn = Quat::from_rotation_z(std::f32::consts::FRAC_PI_2);
         let mut out = [Pose::IDENTITY; 3];
-        s.forward(Vec3::new(1.0, 0.0, 0.0), &[Quat::IDENTITY, turn, Quat::IDENTITY], &mut out);
+        s.forward(
+            Vec3::new(1.0, 0.0, 0.0),
+            &[Quat::IDENTITY, turn, Quat::IDENTITY],
+            &mut out,
+        );
         assert!((out[1].pos - Vec3::new(1.0, 0.2, 0.0)).length() < 1e-6);
         // The shoulder's turn carries the elbow's offset from +X to +Y.
         assert!((out[2].pos - Vec3::new(1.0, 0.5, 0.0)).length() < 1e-6);
@@ -148,9 +224,21 @@ mod tests {
     #[test]
     fn order_is_checked() {
         let bad = vec![
-            Joint { name: "root".into(), parent: None, offset: Vec3::ZERO },
-            Joint { name: "a".into(), parent: Some(2), offset: Vec3::ZERO },
-            Joint { name: "b".into(), parent: Some(0), offset: Vec3::ZERO },
+            Joint {
+                name: "root".into(),
+                parent: None,
+                offset: Vec3::ZERO,
+            },
+            Joint {
+                name: "a".into(),
+                parent: Some(2),
+                offset: Vec3::ZERO,
+            },
+            Joint {
+                name: "b".into(),
+                parent: Some(0),
+                offset: Vec3::ZERO,
+            },
         ];
         assert_eq!(Skeleton::new(bad), Err(SkeletonError::Order(1, "a".into())));
     }
