@@ -227,6 +227,15 @@ pub enum Heading {
     FirstFrameForward,
 }
 
+/// The unit vector of coordinate axis 0, 1 or 2 (x, y, z; anything else is z).
+pub(crate) fn axis_unit(axis: usize) -> Vec3 {
+    match axis {
+        0 => Vec3::X,
+        1 => Vec3::Y,
+        _ => Vec3::Z,
+    }
+}
+
 /// A joint name without a namespace prefix (`mixamorig:Hips` → `hips`), lower case.
 pub(crate) fn plain_name(name: &str) -> String {
     let base = name.rsplit(':').next().unwrap_or(name);
@@ -289,7 +298,9 @@ fn basis_of(skeleton: &Skeleton, poses: &[&[Pose]]) -> Option<Basis> {
     let pairs = side_pairs(skeleton);
     let left: Vec3 = poses.iter().map(|p| leftward(&pairs, p)).sum();
     let left = left - up.vec() * left.dot(up.vec());
-    let forward = Axis::nearest(left.cross(up.vec()))
+    let forward = Some(left)
+        .filter(|l| l.length() > 1e-3 * up_vec.length())
+        .and_then(|l| Axis::nearest(l.cross(up.vec())))
         .filter(|f| f.vec().dot(up.vec()) == 0.0)
         .unwrap_or(Basis::conventional(up).forward);
     Basis::new(up, forward).ok()

@@ -18,7 +18,7 @@ pub enum MocapError {
         source: std::io::Error,
     },
     /// The text is malformed at `line` (1-based; for a file that ends too early, the line
-    /// after its last one).
+    /// after its last one; 0 for an unusable [`ReadOptions`](super::ReadOptions) value).
     #[error("{file}:{line}: {kind}")]
     Parse {
         file: String,
@@ -159,10 +159,11 @@ impl Source {
         )
     }
 
-    /// A number token; NaN and infinities are refused (they would poison FK silently).
+    /// A number token; NaN, infinities and values beyond `f32` are refused (they would
+    /// poison FK silently).
     pub fn number(&self, line: usize, token: &str) -> Result<f64, MocapError> {
         match token.parse::<f64>() {
-            Ok(v) if v.is_finite() => Ok(v),
+            Ok(v) if v.abs() <= f32::MAX as f64 => Ok(v),
             _ => Err(self.err(
                 line,
                 ParseError::BadNumber {

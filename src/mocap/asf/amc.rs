@@ -1,8 +1,9 @@
 //! The AMC parser: frames of dof values → root translations and local rotations in the
 //! tracker frame, against a parsed ASF.
 
-use super::bones::{unit, Dof};
+use super::bones::Dof;
 use super::{conjugate, AsfSkeleton};
+use crate::mocap::axes::axis_unit;
 use crate::mocap::error::Source;
 use crate::mocap::{MocapError, ParseError};
 use glam::{Quat, Vec3};
@@ -79,10 +80,10 @@ pub(super) fn parse(text: &str, src: &Source, skel: &AsfSkeleton) -> Result<Moti
                 )
             })?;
             if let Some((prev, _)) = st.frame {
-                if number != prev + 1 {
+                if prev.checked_add(1) != Some(number) {
                     return Err(src.expected(
                         line,
-                        &format!("frame {}", prev + 1),
+                        &format!("frame {}", prev.saturating_add(1)),
                         &format!("frame {number}"),
                     ));
                 }
@@ -139,7 +140,7 @@ pub(super) fn parse(text: &str, src: &Source, skel: &AsfSkeleton) -> Result<Moti
             match *d {
                 Dof::Rot(a) => {
                     let angle = if degrees { v.to_radians() } else { v };
-                    m = Quat::from_axis_angle(unit(a), angle) * m;
+                    m = Quat::from_axis_angle(axis_unit(a), angle) * m;
                 }
                 Dof::Trans(a) => t[a] = v,
                 Dof::Length => {}

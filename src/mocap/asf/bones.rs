@@ -1,5 +1,6 @@
 //! The ASF parser: units, root, bone data and hierarchy, in file axes and units.
 
+use crate::mocap::axes::axis_unit;
 use crate::mocap::error::Source;
 use crate::mocap::{MocapError, ParseError};
 use glam::{Quat, Vec3};
@@ -67,16 +68,8 @@ pub(super) struct Asf {
 /// `order` (axis indices): the first letter applies first.
 pub(super) fn ordered_rotation(angles: [f32; 3], order: [usize; 3]) -> Quat {
     order.iter().fold(Quat::IDENTITY, |acc, &a| {
-        Quat::from_axis_angle(unit(a), angles[a]) * acc
+        Quat::from_axis_angle(axis_unit(a), angles[a]) * acc
     })
-}
-
-pub(super) fn unit(axis: usize) -> Vec3 {
-    match axis {
-        0 => Vec3::X,
-        1 => Vec3::Y,
-        _ => Vec3::Z,
-    }
 }
 
 fn parse_order(src: &Source, line: usize, t: &str) -> Result<[usize; 3], MocapError> {

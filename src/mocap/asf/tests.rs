@@ -496,3 +496,16 @@ fn file_errors_name_the_path() {
     let e = read("/nonexistent/135.asf", "/nonexistent/135_01.amc").unwrap_err();
     assert!(e.to_string().starts_with("/nonexistent/135.asf: "), "{e}");
 }
+
+#[test]
+fn no_prefix_panics() {
+    for cut in (0..ASF.len()).step_by(7) {
+        let _ = parse(&ASF[..cut], "p.asf", &two_frames(), "t.amc");
+    }
+    let motion = two_frames();
+    for cut in 0..motion.len() {
+        let _ = parse(ASF, "t.asf", &motion[..cut], "p.amc");
+    }
+    let huge = motion.replacen("\n2\n", "\n9223372036854775807\n", 1);
+    assert!(parse(ASF, "t.asf", &huge, "h.amc").is_err());
+}

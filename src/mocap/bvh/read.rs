@@ -1,7 +1,7 @@
 //! The BVH reader (see the module doc of [`super`] for the format, axes and units).
 
 use crate::frame::Pose;
-use crate::mocap::axes::{self, Conversion, FileAxes};
+use crate::mocap::axes::{self, axis_unit, Conversion, FileAxes};
 use crate::mocap::error::{found, read_text, Source};
 use crate::mocap::skeleton::{Clip, Joint, Skeleton};
 use crate::mocap::text::Cursor;
@@ -109,17 +109,13 @@ enum Channel {
 
 impl Channel {
     fn parse(name: &str) -> Option<Channel> {
-        let lower = name.to_ascii_lowercase();
-        let (axis, kind) = lower.split_at(1.min(lower.len()));
-        let axis = match axis {
-            "x" => 0,
-            "y" => 1,
-            "z" => 2,
-            _ => return None,
-        };
-        match kind {
-            "position" => Some(Channel::Position(axis)),
-            "rotation" => Some(Channel::Rotation(axis)),
+        match name.to_ascii_lowercase().as_str() {
+            "xposition" => Some(Channel::Position(0)),
+            "yposition" => Some(Channel::Position(1)),
+            "zposition" => Some(Channel::Position(2)),
+            "xrotation" => Some(Channel::Rotation(0)),
+            "yrotation" => Some(Channel::Rotation(1)),
+            "zrotation" => Some(Channel::Rotation(2)),
             _ => None,
         }
     }
@@ -469,7 +465,9 @@ fn build(
                 match *ch {
                     Channel::Position(a) if j == 0 => root[k][a] = v,
                     Channel::Position(_) => {}
-                    Channel::Rotation(a) => q *= Quat::from_axis_angle(unit(a), v.to_radians()),
+                    Channel::Rotation(a) => {
+                        q *= Quat::from_axis_angle(axis_unit(a), v.to_radians())
+                    }
                 }
             }
             local[k * n + j] = q;
@@ -531,12 +529,4 @@ fn build(
     };
     axes::apply_heading(&mut clip, opts.heading);
     Ok(Loaded { clip, axes, scale })
-}
-
-fn unit(axis: usize) -> Vec3 {
-    match axis {
-        0 => Vec3::X,
-        1 => Vec3::Y,
-        _ => Vec3::Z,
-    }
 }

@@ -639,3 +639,28 @@ mod prop {
         assert!(q.abs_diff_eq(r, 1e-6));
     }
 }
+
+#[test]
+fn no_prefix_or_garbling_panics() {
+    // Every prefix of a valid file, and the file with each line doubled or dropped, gives
+    // a clip or an error, never a panic.
+    let text = two_frames();
+    for cut in (0..text.len()).filter(|&c| text.is_char_boundary(c)) {
+        let _ = parse_with(&text[..cut], "p.bvh", ReadOptions::default().with_fps(30.0));
+    }
+    let lines: Vec<&str> = text.lines().collect();
+    for k in 0..lines.len() {
+        let mut dropped = lines.clone();
+        dropped.remove(k);
+        let _ = parse(&dropped.join("\n"), "d.bvh");
+        let mut doubled = lines.clone();
+        doubled.insert(k, lines[k]);
+        let _ = parse(&doubled.join("\n"), "d.bvh");
+    }
+    for junk in [
+        "HIERARCHY\nROOT ÿ\n{\nOFFSET 1 2 3\nCHANNELS 1 ÿposition\n}",
+        "HIERARCHY\nROOT a\n{\nOFFSET 1e39 0 0\n}",
+    ] {
+        assert!(parse(junk, "j.bvh").is_err());
+    }
+}

@@ -28,7 +28,7 @@ pub fn write(clip: &Clip, out: &mut impl Write) -> io::Result<()> {
     let plan = Plan::new(clip);
     let mut w = BufWriter::new(out);
     writeln!(w, "HIERARCHY")?;
-    write_joint(&mut w, clip, &plan, 0, 0)?;
+    write_hierarchy(&mut w, clip, &plan)?;
     writeln!(w, "MOTION")?;
     writeln!(w, "Frames: {}", clip.frames())?;
     writeln!(w, "Frame Time: {}", 1.0 / clip.fps as f64)?;
@@ -114,38 +114,51 @@ impl Plan {
     }
 }
 
-fn write_joint(
-    w: &mut impl Write,
-    clip: &Clip,
-    plan: &Plan,
-    i: usize,
-    depth: usize,
-) -> io::Result<()> {
-    let pad = "\t".repeat(depth);
-    let joint = &clip.skeleton.joints()[i];
+/// The HIERARCHY body, depth first without recursion (a skeleton read from a file may be
+/// arbitrarily deep).
+fn write_hierarchy(w: &mut impl Write, clip: &Clip, plan: &Plan) -> io::Result<()> {
+    enum Step {
+        Open(usize, usize),
+        Close(usize),
+    }
     let to_file = Basis::Y_UP.to_tracker().inverse();
-    let offset: Vec3 = to_file * joint.offset / CM;
-    if plan.end_site[i] {
-        writeln!(w, "{pad}End Site")?;
-    } else if i == 0 {
-        writeln!(w, "{pad}ROOT {}", name_of(clip, i))?;
-    } else {
-        writeln!(w, "{pad}JOINT {}", name_of(clip, i))?;
+    let mut stack = vec![Step::Open(0, 0)];
+    while let Some(step) = stack.pop() {
+        let (i, depth) = match step {
+            Step::Close(depth) => {
+                writeln!(w, "{}}}", "\t".repeat(depth))?;
+                continue;
+            }
+            Step::Open(i, depth) => (i, depth),
+        };
+        let pad = "\t".repeat(depth);
+        let offset: Vec3 = to_file * clip.skeleton.joints()[i].offset / CM;
+        if plan.end_site[i] {
+            writeln!(w, "{pad}End Site")?;
+        } else if i == 0 {
+            writeln!(w, "{pad}ROOT {}", name_of(clip, i))?;
+        } else {
+            writeln!(w, "{pad}JOINT {}", name_of(clip, i))?;
+        }
+        writeln!(w, "{pad}{{")?;
+        writeln!(w, "{pad}\tOFFSET {} {} {}", offset.x, offset.y, offset.z)?;
+        if i == 0 {
+            writeln!(
+                w,
+                "{pad}\tCHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation"
+            )?;
+        } else if !plan.end_site[i] {
+            writeln!(w, "{pad}\tCHANNELS 3 Zrotation Yrotation Xrotation")?;
+        }
+        stack.push(Step::Close(depth));
+        stack.extend(
+            plan.children[i]
+                .iter()
+                .rev()
+                .map(|&c| Step::Open(c, depth + 1)),
+        );
     }
-    writeln!(w, "{pad}{{")?;
-    writeln!(w, "{pad}\tOFFSET {} {} {}", offset.x, offset.y, offset.z)?;
-    if i == 0 {
-        writeln!(
-            w,
-            "{pad}\tCHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation"
-        )?;
-    } else if !plan.end_site[i] {
-        writeln!(w, "{pad}\tCHANNELS 3 Zrotation Yrotation Xrotation")?;
-    }
-    for &c in &plan.children[i] {
-        write_joint(w, clip, plan, c, depth + 1)?;
-    }
-    writeln!(w, "{pad}}}")
+    Ok(())
 }
 
 /// A joint's name as BVH can hold it: one line, not empty.
