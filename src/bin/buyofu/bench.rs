@@ -1,0 +1,104 @@
+//! `buyofu bench …`: benchmarks whose figures are ratios to a baseline measured in the
+//! same run, so that they hold on a noisy machine.
+
+use buyofu::frame::Pose;
+use buyofu::tracker::budget::Budget;
+use buyofu::tracker::flock::{self, Codec, FlockLexer, Format, RecordLayout};
+use buyofu::tracker::liberty::{self, ItemList, LibertyLexer, LibertyUnits, Record, StationSet};
+use buyofu::tracker::Lexer;
+use buyofu::units::quat_from_euler;
+use glam::Vec3;
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(clap::Subcommand)]
+pub enum Bench {
+    /// Decode throughput of both codecs against the link's own maximum frame rate.
+    Codec {
+        /// Frames to decode per protocol.
+        #[arg(long, default_value_t = 200_000)]
+        frames: usize,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+pub fn run(b: Bench) -> anyhow::Result<ExitCode> {
+    match b {
+        Bench::Codec { frames, json } => codec(frames, json),
+    }
+}
+
+const BAUD: u32 = 115_200;
+
+/// A pose that moves with `k` so that every record differs.
+fn pose(i: usize, k: usize) -> Pose {
+    let t = k as f32 * 0.01 + i as f32;
+    Pose {
+        pos: Vec3::new(1.0 + 0.3 * t.sin(), 0.4 * t.cos(), -1.0 + 0.2 * (0.5 * t).sin()),
+        rot: quat_from_euler(t.sin(), 0.5 * t.cos(), 0.3 * t.sin()),
+    }
+}
+
+/// Decodes `bytes` with `lexer`, returning frames per second and the frame count.
+fn decode_rate(lexer: &mut dyn Lexer, bytes: &[u8]) -> (f64, u64) {
+    let start = Instant::now();
+    let mut n = 0u64;
+    for &b in bytes {
+        if lexer.push(b).is_some() {
+            n += 1;
+        }
+    }
+    let dt = start.elapsed().as_secs_f64();
+    (n as f64 / dt, n)
+}
+
+fn codec(frames: usize, json: bool) -> anyhow::Result<ExitCode> {
+    // Flock: 15 birds, group mode, POSITION/ANGLES, ERC full scale.
+    let birds: Vec<u8> = (2..=16).collect();
+    let layout = RecordLayout { format: Format::PositionAngles, button: false, group: true };
+    let codec = Codec::new(flock::FULL_SCALE_ERC_IN);
+    let mut fbytes = Vec::with_capacity(frames * birds.len() * layout.len());
+    for k in 0..frames {
+        for (i, &a) in birds.iter().enumerate() {
+            codec.encode_record(&mut fbytes, Format::PositionAngles, &pose(i, k), Some(a), None);
+        }
+    }
+    let mut flexer = FlockLexer::new(layout, codec, &birds)?;
+    let (flock_fps, fn_) = decode_rate(&mut flexer, &fbytes);
+    let flock_max = Budget { bytes_per_frame: birds.len() * layout.len(), wire_fps: 0.0, baud: BAUD }.ceiling_fps();
+
+    // Liberty: 8 stations, position + Euler + frame count.
+    let items = ItemList::DAEMON;
+    let stations = StationSet::first(8);
+    let mut lbytes = Vec::with_capacity(frames * 8 * items.record_len());
+    for k in 0..frames {
+        for s in 1..=8u8 {
+            let mut r = Record::new(s, liberty::record::CMD_SINGLE, pose(s as usize, k));
+            r.frame_count = k as u32;
+            liberty::encode_record(&r, &items, LibertyUnits::Inches, &mut lbytes);
+        }
+    }
+    let mut llexer = LibertyLexer::new(stations, &items, LibertyUnits::Inches);
+    let (liberty_fps, ln) = decode_rate(&mut llexer, &lbytes);
+    let liberty_max = Budget { bytes_per_frame: 8 * items.record_len(), wire_fps: 0.0, baud: BAUD }.ceiling_fps();
+    anyhow::ensure!(fn_ as usize == frames && ln as usize == frames, "decoded {fn_} Flock and {ln} Liberty frames of {frames}");
+
+    let flock_ratio = flock_fps / flock_max;
+    let liberty_ratio = liberty_fps / liberty_max;
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "flock_fps": flock_fps.round(), "liberty_fps": liberty_fps.round(),
+                "flock_link_max_fps": flock_max, "liberty_link_max_fps": liberty_max,
+                "flock_ratio": flock_ratio.round(), "liberty_ratio": liberty_ratio.round(),
+            })
+        );
+    } else {
+        println!("decode throughput, {frames} frames each, against the link's ceiling at {BAUD} baud (10 bits a byte):");
+        println!("  Flock 15 birds POSITION/ANGLES group: {flock_fps:>12.0} frames/s  link max {flock_max:>6.1}  ratio {flock_ratio:>9.0}×");
+        println!("  Liberty 8 stations pos+Euler+count:   {liberty_fps:>12.0} frames/s  link max {liberty_max:>6.1}  ratio {liberty_ratio:>9.0}×");
+    }
+    Ok(ExitCode::SUCCESS)
+}
