@@ -201,9 +201,22 @@ fn lerp_angle(a: f32, b: f32, t: f32) -> f32 {
 /// Resamples one site over frames `a..=b` to `n` points per element, appending
 /// `6n` values (X's n, then Y's, …, Rz's) to `values`. `get(i)` gives the site's sample of
 /// frame `i`; invalid samples are bridged from the nearest valid frame.
-pub fn resample(get: impl Fn(u64) -> StdSample, a: u64, b: u64, n: usize, site: Site, values: &mut Vec<f32>) -> Result<(), KeyError> {
+pub fn resample(
+    get: impl Fn(u64) -> StdSample,
+    a: u64,
+    b: u64,
+    n: usize,
+    site: Site,
+    values: &mut Vec<f32>,
+) -> Result<(), KeyError> {
     let valid_near = |i: u64| -> Option<[f32; ELEMENTS]> {
-        (0..=(b - a)).flat_map(|d| [i.checked_sub(d), i.checked_add(d)]).flatten().filter(|&j| j >= a && j <= b).map(&get).find(|s| s.valid).map(|s| elements(&s))
+        (0..=(b - a))
+            .flat_map(|d| [i.checked_sub(d), i.checked_add(d)])
+            .flatten()
+            .filter(|&j| j >= a && j <= b)
+            .map(&get)
+            .find(|s| s.valid)
+            .map(|s| elements(&s))
     };
     let base = values.len();
     values.resize(base + ELEMENTS * n, 0.0);
@@ -240,7 +253,15 @@ pub fn quantize(values: &[f32], part: Part, ranges: &Ranges, p: KeyParams) -> Ke
 
 /// The key of one part over frames `a..=b`: resample each representative site, then
 /// quantize. Returns the key and the unquantized values (for ranking).
-pub fn key_of(get: impl Fn(u64, Site) -> StdSample, a: u64, b: u64, part: Part, sites: &[Site], ranges: &Ranges, p: KeyParams) -> Result<(Key, Vec<f32>), KeyError> {
+pub fn key_of(
+    get: impl Fn(u64, Site) -> StdSample,
+    a: u64,
+    b: u64,
+    part: Part,
+    sites: &[Site],
+    ranges: &Ranges,
+    p: KeyParams,
+) -> Result<(Key, Vec<f32>), KeyError> {
     let mut values = Vec::with_capacity(sites.len() * p.per_site());
     for &s in sites {
         resample(|i| get(i, s), a, b, p.n, s, &mut values)?;
@@ -295,7 +316,8 @@ mod tests {
             rot: Quat::from_rotation_z((40.0 * i as f32).to_radians()),
             valid: true,
         };
-        let (key, values) = key_of(|i, _| frame(i), 0, 4, Part::RightArm, &[Site::RightHand], &ranges, KeyParams::default()).unwrap();
+        let (key, values) =
+            key_of(|i, _| frame(i), 0, 4, Part::RightArm, &[Site::RightHand], &ranges, KeyParams::default()).unwrap();
         assert_eq!(key.to_string(), "BBCDDCCCCCCCCCCAAAAAAAAAAABBCC");
         assert_eq!(values.len(), 30);
         assert!((values[2] - 0.0).abs() < 1e-6);
@@ -305,9 +327,17 @@ mod tests {
     fn resampling_is_independent_of_length() {
         // The same trajectory over 9 frames or 33 frames gives the same key.
         let ranges = Ranges::default();
-        let traj = |t: f32| StdSample { pos: Vec3::new(0.6 * t - 0.3, 0.1, 0.4 * t), rot: Quat::from_rotation_y(t), valid: true };
+        let traj = |t: f32| StdSample {
+            pos: Vec3::new(0.6 * t - 0.3, 0.1, 0.4 * t),
+            rot: Quat::from_rotation_y(t),
+            valid: true,
+        };
         let p = KeyParams::default();
-        let k = |len: u64| key_of(|i, _| traj(i as f32 / (len - 1) as f32), 0, len - 1, Part::RightArm, &[Site::RightHand], &ranges, p).unwrap().0;
+        let k = |len: u64| {
+            key_of(|i, _| traj(i as f32 / (len - 1) as f32), 0, len - 1, Part::RightArm, &[Site::RightHand], &ranges, p)
+                .unwrap()
+                .0
+        };
         assert_eq!(k(9), k(33));
         assert_eq!(k(9), k(17));
     }
@@ -326,7 +356,10 @@ mod tests {
         let s = |i: u64| StdSample { pos: Vec3::splat(0.1), rot: Quat::IDENTITY, valid: i != 2 };
         assert!(key_of(|i, _| s(i), 0, 4, Part::Head, &[Site::Head], &ranges, p).is_ok());
         let none = |_| StdSample::default();
-        assert_eq!(key_of(|i, _| none(i), 0, 4, Part::Head, &[Site::Head], &ranges, p), Err(KeyError::NoSamples(Site::Head)));
+        assert_eq!(
+            key_of(|i, _| none(i), 0, 4, Part::Head, &[Site::Head], &ranges, p),
+            Err(KeyError::NoSamples(Site::Head))
+        );
     }
 
     proptest! {

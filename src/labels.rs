@@ -33,7 +33,8 @@ pub enum LabelError {
 
 /// Reads and checks a whole label file.
 pub fn read(path: &Path) -> Result<Vec<LabelRow>, LabelError> {
-    let text = std::fs::read_to_string(path).map_err(|source| LabelError::Io { path: path.display().to_string(), source })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|source| LabelError::Io { path: path.display().to_string(), source })?;
     parse(&text, path)
 }
 
@@ -56,8 +57,17 @@ pub fn parse(text: &str, path: &Path) -> Result<Vec<LabelRow>, LabelError> {
 fn parse_row(l: &str, line: usize, base: &Path) -> Result<LabelRow, String> {
     let mut cols = l.split('\t');
     let file = cols.next().map(str::trim).filter(|s| !s.is_empty()).ok_or("empty file path")?;
-    let name = cols.next().map(str::trim).filter(|s| !s.is_empty()).ok_or("no motion name (columns are tab-separated)")?;
-    let mut row = LabelRow { line, file: resolve(base, file), name: name.to_string(), skeleton: None, range: None, part: None, fps: None };
+    let name =
+        cols.next().map(str::trim).filter(|s| !s.is_empty()).ok_or("no motion name (columns are tab-separated)")?;
+    let mut row = LabelRow {
+        line,
+        file: resolve(base, file),
+        name: name.to_string(),
+        skeleton: None,
+        range: None,
+        part: None,
+        fps: None,
+    };
     let (mut start, mut end) = (None, None);
     for field in cols.map(str::trim).filter(|s| !s.is_empty()) {
         let (k, v) = field.split_once('=').ok_or_else(|| format!("field '{field}' is not key=value"))?;

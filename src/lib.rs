@@ -26,6 +26,7 @@ pub mod part;
 pub mod rawlog;
 pub mod site;
 pub mod standardize;
+pub mod store;
 pub mod synthetic;
 pub mod time;
 pub mod tracker;

@@ -225,7 +225,12 @@ enum End {
     Lost(TrackerError),
 }
 
-async fn run(cfg: LinkConfig, tx: Sender<LinkEvent>, stats: Arc<LinkStats>, mut stop: watch::Receiver<bool>) -> Result<(), TrackerError> {
+async fn run(
+    cfg: LinkConfig,
+    tx: Sender<LinkEvent>,
+    stats: Arc<LinkStats>,
+    mut stop: watch::Receiver<bool>,
+) -> Result<(), TrackerError> {
     let mut log = match &cfg.log {
         Some(path) => Some(open_log(&cfg, path)?),
         None => None,
@@ -247,7 +252,8 @@ async fn run(cfg: LinkConfig, tx: Sender<LinkEvent>, stats: Arc<LinkStats>, mut 
             End::Lost(e) => {
                 tracing::warn!(port = %cfg.port, error = %e, "tracker lost; retrying in {backoff:?}");
                 stats.set_error(&e);
-                let _ = tx.try_send(LinkEvent::Device(DeviceNotice::Lost { port: cfg.port.clone(), reason: e.to_string() }));
+                let _ = tx
+                    .try_send(LinkEvent::Device(DeviceNotice::Lost { port: cfg.port.clone(), reason: e.to_string() }));
                 if had_frames {
                     backoff = cfg.backoff_initial;
                 }
@@ -277,7 +283,8 @@ fn open_log(cfg: &LinkConfig, path: &std::path::Path) -> Result<RawLogWriter, Tr
         ("mode", format!("{:?}", cfg.mode).to_lowercase()),
         ("started", started),
     ];
-    RawLogWriter::create(path, &headers).map_err(|e| TrackerError::Config(format!("cannot write log {}: {e}", path.display())))
+    RawLogWriter::create(path, &headers)
+        .map_err(|e| TrackerError::Config(format!("cannot write log {}: {e}", path.display())))
 }
 
 fn finish_log(log: Option<RawLogWriter>) {
@@ -343,7 +350,13 @@ impl Session {
                 s.full_scale_in(),
                 s.measurement_rate_hz()
             ),
-            Session::Liberty(s) => format!("Polhemus Liberty '{}', stations {}, items {}, {:?}", s.who_am_i.trim(), s.stations, s.items, s.units),
+            Session::Liberty(s) => format!(
+                "Polhemus Liberty '{}', stations {}, items {}, {:?}",
+                s.who_am_i.lines().next().unwrap_or("").trim(),
+                s.stations,
+                s.items,
+                s.units
+            ),
         }
     }
 
@@ -432,7 +445,14 @@ impl Frames<'_> {
 }
 
 /// Polls or streams until lost or stopped.
-async fn carry(cfg: &LinkConfig, dev: &Session, port: &mut Port, frames: &mut Frames<'_>, stop: &mut watch::Receiver<bool>, reconnect: bool) -> End {
+async fn carry(
+    cfg: &LinkConfig,
+    dev: &Session,
+    port: &mut Port,
+    frames: &mut Frames<'_>,
+    stop: &mut watch::Receiver<bool>,
+    reconnect: bool,
+) -> End {
     if let Some(l) = port.take_log().map(|mut l| {
         l.mark();
         l

@@ -123,7 +123,11 @@ impl RawLog {
                 break;
             }
             let Some(kv) = l.strip_prefix("# ") else {
-                return Err(RawLogError::Header { path: p, line: line_no, msg: format!("expected '# key: value', got {l:?}") });
+                return Err(RawLogError::Header {
+                    path: p,
+                    line: line_no,
+                    msg: format!("expected '# key: value', got {l:?}"),
+                });
             };
             let (k, v) = kv.split_once(": ").unwrap_or((kv, ""));
             headers.push((k.to_string(), v.to_string()));

@@ -42,24 +42,31 @@ pub enum StandardizeError {
 impl StandardModel {
     /// Parses a standard-model file's text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<StandardModel, StandardizeError> {
-        let m: StandardModel = toml::from_str(text).map_err(|e| StandardizeError::Model { path: origin.into(), msg: e.to_string() })?;
-        for (k, v) in [("waist_height", m.waist_height), ("trunk_length", m.trunk_length), ("arm_length", m.arm_length)] {
+        let m: StandardModel =
+            toml::from_str(text).map_err(|e| StandardizeError::Model { path: origin.into(), msg: e.to_string() })?;
+        for (k, v) in [("waist_height", m.waist_height), ("trunk_length", m.trunk_length), ("arm_length", m.arm_length)]
+        {
             if !(v.is_finite() && v > 0.05 && v < 3.0) {
-                return Err(StandardizeError::Model { path: origin.into(), msg: format!("{k} = {v}: not a plausible length in metres") });
+                return Err(StandardizeError::Model {
+                    path: origin.into(),
+                    msg: format!("{k} = {v}: not a plausible length in metres"),
+                });
             }
         }
         Ok(m)
     }
 
     pub fn load(path: &Path) -> Result<StandardModel, StandardizeError> {
-        let text = std::fs::read_to_string(path).map_err(|e| StandardizeError::Model { path: path.display().to_string(), msg: e.to_string() })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| StandardizeError::Model { path: path.display().to_string(), msg: e.to_string() })?;
         StandardModel::parse(&text, &path.display().to_string())
     }
 }
 
 impl Default for StandardModel {
     fn default() -> Self {
-        StandardModel::parse(STANDARD_MODEL_TOML, "config/standard-model.toml").expect("the built-in standard model is valid")
+        StandardModel::parse(STANDARD_MODEL_TOML, "config/standard-model.toml")
+            .expect("the built-in standard model is valid")
     }
 }
 
@@ -99,14 +106,18 @@ impl Calibration {
     /// Calibration from one reference pose (standing, arms straight), poses per site in
     /// the tracker frame. Frames may be averaged by the caller first.
     pub fn from_pose(site_pose: impl Fn(Site) -> Option<Pose>) -> Result<Calibration, StandardizeError> {
-        let get = |s: Site| site_pose(s).map(to_world_up).ok_or_else(|| StandardizeError::Calibration(format!("no valid {s} sample")));
+        let get = |s: Site| {
+            site_pose(s).map(to_world_up).ok_or_else(|| StandardizeError::Calibration(format!("no valid {s} sample")))
+        };
         let waist = get(Site::Waist)?;
         let (rf, lf) = (get(Site::RightFoot)?.pos, get(Site::LeftFoot)?.pos);
         let floor_z = 0.5 * (rf.z + lf.z);
         let right = get(Site::RightThigh)?.pos - get(Site::LeftThigh)?.pos;
         let right_h = Vec3::new(right.x, right.y, 0.0);
         if right_h.length() < 0.02 {
-            return Err(StandardizeError::Calibration("the thigh sensors are not side by side: cannot tell the body's front".into()));
+            return Err(StandardizeError::Calibration(
+                "the thigh sensors are not side by side: cannot tell the body's front".into(),
+            ));
         }
         let front = Vec3::Z.cross(right_h).normalize();
         let chain = |sites: &[Site]| -> Result<f32, StandardizeError> {
@@ -124,9 +135,16 @@ impl Calibration {
             right_arm_length: chain(&[Site::RightUpperArm, Site::RightForearm, Site::RightHand])?,
             left_arm_length: chain(&[Site::LeftUpperArm, Site::LeftForearm, Site::LeftHand])?,
         };
-        for (k, v) in [("waist height", cal.waist_height), ("trunk", cal.trunk_length), ("right arm", cal.right_arm_length), ("left arm", cal.left_arm_length)] {
+        for (k, v) in [
+            ("waist height", cal.waist_height),
+            ("trunk", cal.trunk_length),
+            ("right arm", cal.right_arm_length),
+            ("left arm", cal.left_arm_length),
+        ] {
             if !(v.is_finite() && v > 0.05) {
-                return Err(StandardizeError::Calibration(format!("{k} measures {v:.3} m: not a standing reference pose")));
+                return Err(StandardizeError::Calibration(format!(
+                    "{k} measures {v:.3} m: not a standing reference pose"
+                )));
             }
         }
         Ok(cal)
@@ -136,7 +154,11 @@ impl Calibration {
     pub fn from_frames(frames: &[Frame], sites: &SiteMap) -> Result<Calibration, StandardizeError> {
         let mean = |s: Site| -> Option<Pose> {
             let i = sites.index_of(s)?;
-            let valid: Vec<Pose> = frames.iter().map(|f| f.samples().get(i).copied()).filter_map(|x| x.filter(|x| x.valid).map(|x| x.pose)).collect();
+            let valid: Vec<Pose> = frames
+                .iter()
+                .map(|f| f.samples().get(i).copied())
+                .filter_map(|x| x.filter(|x| x.valid).map(|x| x.pose))
+                .collect();
             let first = valid.first()?;
             let pos = valid.iter().map(|p| p.pos).sum::<Vec3>() / valid.len() as f32;
             // Quaternions near each other: sign-aligned sum, normalized.
@@ -197,8 +219,12 @@ pub struct Standardizer {
     heading: f32,
 }
 
-const ARM_SITES: [[Site; 3]; 2] = [[Site::RightUpperArm, Site::RightForearm, Site::RightHand], [Site::LeftUpperArm, Site::LeftForearm, Site::LeftHand]];
-const LEG_SITES: [Site; 6] = [Site::RightThigh, Site::RightShin, Site::RightFoot, Site::LeftThigh, Site::LeftShin, Site::LeftFoot];
+const ARM_SITES: [[Site; 3]; 2] = [
+    [Site::RightUpperArm, Site::RightForearm, Site::RightHand],
+    [Site::LeftUpperArm, Site::LeftForearm, Site::LeftHand],
+];
+const LEG_SITES: [Site; 6] =
+    [Site::RightThigh, Site::RightShin, Site::RightFoot, Site::LeftThigh, Site::LeftShin, Site::LeftFoot];
 
 impl Standardizer {
     pub fn new(model: &StandardModel, cal: Calibration, sites: &SiteMap, upper: UpperFrame) -> Standardizer {
@@ -239,8 +265,13 @@ impl Standardizer {
             UpperFrame::Heading => heading,
         };
         let upper_inv = upper.inverse();
-        let rel = |p: Pose| StdSample { pos: upper_inv * (p.pos - waist.pos), rot: (upper_inv * p.rot).normalize(), valid: true };
-        out.samples[Site::Waist as usize] = StdSample { pos: Vec3::ZERO, rot: (upper_inv * waist.rot).normalize(), valid: true };
+        let rel = |p: Pose| StdSample {
+            pos: upper_inv * (p.pos - waist.pos),
+            rot: (upper_inv * p.rot).normalize(),
+            valid: true,
+        };
+        out.samples[Site::Waist as usize] =
+            StdSample { pos: Vec3::ZERO, rot: (upper_inv * waist.rot).normalize(), valid: true };
         // Trunk chain about the waist.
         for s in [Site::Chest, Site::Head] {
             if let Some(p) = self.raw(f, s) {
@@ -269,8 +300,11 @@ impl Standardizer {
         let origin = Vec3::new(waist.pos.x, waist.pos.y, self.cal.floor_z);
         for s in LEG_SITES {
             if let Some(p) = self.raw(f, s) {
-                out.samples[s as usize] =
-                    StdSample { pos: heading_inv * (p.pos - origin) * self.scales.legs, rot: (heading_inv * p.rot).normalize(), valid: true };
+                out.samples[s as usize] = StdSample {
+                    pos: heading_inv * (p.pos - origin) * self.scales.legs,
+                    rot: (heading_inv * p.rot).normalize(),
+                    valid: true,
+                };
             }
         }
     }
@@ -374,6 +408,7 @@ mod tests {
     fn bad_model_files_are_refused() {
         assert!(StandardModel::parse("waist_height = 0.9\ntrunk_length = 0.7\n", "m.toml").is_err());
         assert!(StandardModel::parse("waist_height = -1\ntrunk_length = 0.7\narm_length = 0.5\n", "m.toml").is_err());
-        assert!(StandardModel::parse("waist_height = 0.9\ntrunk_length = 0.7\narm_length = 0.5\nneck = 1\n", "m.toml").is_err());
+        assert!(StandardModel::parse("waist_height = 0.9\ntrunk_length = 0.7\narm_length = 0.5\nneck = 1\n", "m.toml")
+            .is_err());
     }
 }

@@ -18,10 +18,7 @@ fn data_dir() -> Option<PathBuf> {
     if dir.is_dir() {
         Some(dir)
     } else {
-        println!(
-            "skipping: ../shared/data not found (looked in {})",
-            dir.display()
-        );
+        println!("skipping: ../shared/data not found (looked in {})", dir.display());
         None
     }
 }
@@ -60,11 +57,7 @@ fn at(out: &[Pose; 15], s: Site) -> glam::Vec3 {
 /// The plausibility checks of one clip; panics naming the file.
 fn check(name: &str, clip: &Clip, profile: Profile) -> Summary {
     assert!(clip.frames() > 0, "{name}: no frames");
-    assert!(
-        (24.0..=240.0).contains(&clip.fps),
-        "{name}: fps {}",
-        clip.fps
-    );
+    assert!((24.0..=240.0).contains(&clip.fps), "{name}: fps {}", clip.fps);
     let rig = SiteRig::detect(&clip.skeleton).unwrap_or_else(|e| panic!("{name}: {e}"));
     assert_eq!(rig.profile(), profile, "{name}");
     let s = &clip.skeleton;
@@ -75,42 +68,20 @@ fn check(name: &str, clip: &Clip, profile: Profile) -> Summary {
     s.rest_pose(&mut joints);
     rig.poses_from_joints(&joints, &mut out);
     let head = rig.spec(Site::Head).from;
-    let top = (0..s.len())
-        .filter(|&j| s.is_ancestor(head, j))
-        .map(|j| joints[j].pos.z)
-        .fold(f32::INFINITY, f32::min);
-    let bottom = joints
-        .iter()
-        .map(|p| p.pos.z)
-        .fold(f32::NEG_INFINITY, f32::max);
+    let top = (0..s.len()).filter(|&j| s.is_ancestor(head, j)).map(|j| joints[j].pos.z).fold(f32::INFINITY, f32::min);
+    let bottom = joints.iter().map(|p| p.pos.z).fold(f32::NEG_INFINITY, f32::max);
     let stature = bottom - top;
-    assert!(
-        (1.4..=2.1).contains(&stature),
-        "{name}: rest stature {stature} m"
-    );
-    assert!(
-        at(&out, Site::RightHand).y > at(&out, Site::LeftHand).y,
-        "{name}: right hand not at +Y"
-    );
-    assert!(
-        at(&out, Site::RightThigh).y > 0.05 + at(&out, Site::LeftThigh).y,
-        "{name}: right thigh not at +Y"
-    );
+    assert!((1.4..=2.1).contains(&stature), "{name}: rest stature {stature} m");
+    assert!(at(&out, Site::RightHand).y > at(&out, Site::LeftHand).y, "{name}: right hand not at +Y");
+    assert!(at(&out, Site::RightThigh).y > 0.05 + at(&out, Site::LeftThigh).y, "{name}: right thigh not at +Y");
     for foot in [Site::RightFoot, Site::LeftFoot] {
         let f = rig.spec(foot).from;
         if let Some(toe) = s.children(f).next() {
-            assert!(
-                joints[toe].pos.x > joints[f].pos.x + 0.05,
-                "{name}: {foot}: toes not forward"
-            );
+            assert!(joints[toe].pos.x > joints[f].pos.x + 0.05, "{name}: {foot}: toes not forward");
         }
     }
     let arm = |upper: Site, fore: Site, hand: Site| {
-        let (a, b, c) = (
-            rig.spec(upper).from,
-            rig.spec(fore).from,
-            rig.spec(hand).from,
-        );
+        let (a, b, c) = (rig.spec(upper).from, rig.spec(fore).from, rig.spec(hand).from);
         let len = joints[a].pos.distance(joints[b].pos) + joints[b].pos.distance(joints[c].pos);
         (a, c, len)
     };
@@ -130,27 +101,15 @@ fn check(name: &str, clip: &Clip, profile: Profile) -> Summary {
     for i in 0..samples {
         let k = i * (clip.frames() - 1) / (samples - 1).max(1);
         rig.poses(clip, k, &mut joints, &mut out);
-        assert!(
-            out.iter().all(|p| p.pos.is_finite() && p.rot.is_finite()),
-            "{name}:{k}: not finite"
-        );
+        assert!(out.iter().all(|p| p.pos.is_finite() && p.rot.is_finite()), "{name}:{k}: not finite");
         let low_foot = at(&out, Site::RightFoot).z.max(at(&out, Site::LeftFoot).z);
         let (head_z, waist_z) = (at(&out, Site::Head).z, at(&out, Site::Waist).z);
-        assert!(
-            head_z < waist_z - 0.2,
-            "{name}: frame {k}: head {head_z} not above waist {waist_z}"
-        );
-        assert!(
-            waist_z < low_foot - 0.4,
-            "{name}: frame {k}: waist {waist_z} not above feet {low_foot}"
-        );
+        assert!(head_z < waist_z - 0.2, "{name}: frame {k}: head {head_z} not above waist {waist_z}");
+        assert!(waist_z < low_foot - 0.4, "{name}: frame {k}: waist {waist_z} not above feet {low_foot}");
         for (side, (a, c, len)) in arms.iter().enumerate() {
             let d = joints[*a].pos.distance(joints[*c].pos);
             // Within reach (a suit clip folds an elbow to 6 cm hand–shoulder: no lower bound).
-            assert!(
-                d <= 1.001 * len,
-                "{name}: frame {k}: hand {d} m from shoulder, arm {len} m"
-            );
+            assert!(d <= 1.001 * len, "{name}: frame {k}: hand {d} m from shoulder, arm {len} m");
             reach[side] = reach[side].max(d / len);
         }
         if i == 0 {
@@ -158,16 +117,8 @@ fn check(name: &str, clip: &Clip, profile: Profile) -> Summary {
             facing = out[Site::Waist.default_index()].rot * glam::Vec3::X;
         }
     }
-    assert!(
-        (1.1..=2.0).contains(&first_height),
-        "{name}: first frame head {first_height} m above the feet"
-    );
-    Summary {
-        stature,
-        first_height,
-        facing,
-        reach: reach[0].max(reach[1]),
-    }
+    assert!((1.1..=2.0).contains(&first_height), "{name}: first frame head {first_height} m above the feet");
+    Summary { stature, first_height, facing, reach: reach[0].max(reach[1]) }
 }
 
 fn report(kind: &str, summaries: &[Summary]) {
@@ -182,10 +133,7 @@ fn report(kind: &str, summaries: &[Summary]) {
     };
     // Somewhere in every data set the arms stretch (strikes, blocks).
     let reach = summaries.iter().map(|s| s.reach).fold(0.0, f32::max);
-    assert!(
-        reach > 0.95,
-        "{kind}: no arm ever stretches (at most {reach} arm lengths)"
-    );
+    assert!(reach > 0.95, "{kind}: no arm ever stretches (at most {reach} arm lengths)");
     let forward = summaries.iter().filter(|s| s.facing.x > 0.7).count();
     let backward = summaries.iter().filter(|s| s.facing.x < -0.7).count();
     println!(
@@ -204,21 +152,14 @@ fn mocap_every_bvh_file_reads_and_stands() {
     assert!(!all.is_empty(), "no BVH files under {}", dir.display());
     let (mut shorin, mut kata) = (Vec::new(), Vec::new());
     for path in &all {
-        let name = path
-            .strip_prefix(&dir)
-            .unwrap_or(path)
-            .display()
-            .to_string();
+        let name = path.strip_prefix(&dir).unwrap_or(path).display().to_string();
         let info = bvh::probe(path).unwrap_or_else(|e| panic!("{e}"));
         let in_shorin = name.starts_with("hachaj-shorinryu-techniques");
         let opts = if info.frame_time_usable() {
             ReadOptions::default()
         } else {
             // DESIGN/README: the Shorin-ryu clips' Frame Time 0.0 means 0.01 s.
-            assert!(
-                in_shorin,
-                "{name}: unusable Frame Time outside the Shorin-ryu folder"
-            );
+            assert!(in_shorin, "{name}: unusable Frame Time outside the Shorin-ryu folder");
             ReadOptions::default().with_fps(100.0)
         };
         let loaded = bvh::load(path, opts).unwrap_or_else(|e| panic!("{e}"));
@@ -242,20 +183,13 @@ fn mocap_every_bvh_file_reads_and_stands() {
 fn mocap_every_amc_file_reads_and_stands() {
     let Some(dir) = data_dir() else { return };
     let asf_path = dir.join("cmu-135-asfamc/135.asf");
-    let skeleton =
-        AsfSkeleton::read(&asf_path, ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let skeleton = AsfSkeleton::read(&asf_path, ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
     let all = files(&dir, "amc");
     assert_eq!(all.len(), 10, "CMU 135 takes");
     let mut summaries = Vec::new();
     for path in &all {
-        let name = path
-            .strip_prefix(&dir)
-            .unwrap_or(path)
-            .display()
-            .to_string();
-        let clip = skeleton
-            .read_amc(path, ReadOptions::default())
-            .unwrap_or_else(|e| panic!("{e}"));
+        let name = path.strip_prefix(&dir).unwrap_or(path).display().to_string();
+        let clip = skeleton.read_amc(path, ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(clip.fps, 120.0);
         summaries.push(check(&name, &clip, Profile::CmuAsf));
     }
@@ -268,24 +202,17 @@ fn mocap_every_amc_file_reads_and_stands() {
 #[test]
 fn mocap_cmu_kicks_lift_the_labelled_foot() {
     let Some(dir) = data_dir() else { return };
-    let events = std::fs::read_to_string(dir.join("cmu-135-asfamc/DERIVED_kick_events.tsv"))
-        .expect("events");
-    let skeleton = AsfSkeleton::read(dir.join("cmu-135-asfamc/135.asf"), ReadOptions::default())
-        .unwrap_or_else(|e| panic!("{e}"));
+    let events = std::fs::read_to_string(dir.join("cmu-135-asfamc/DERIVED_kick_events.tsv")).expect("events");
+    let skeleton =
+        AsfSkeleton::read(dir.join("cmu-135-asfamc/135.asf"), ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
     let mut clips: Vec<(String, Clip)> = Vec::new();
     let mut checked = 0;
-    for line in events
-        .lines()
-        .filter(|l| !l.starts_with('#') && !l.starts_with("file"))
-    {
+    for line in events.lines().filter(|l| !l.starts_with('#') && !l.starts_with("file")) {
         let cols: Vec<&str> = line.split('\t').collect();
         let (take, frame, side) = (cols[0], cols[1].parse::<usize>().expect("frame"), cols[3]);
         if !clips.iter().any(|(t, _)| t == take) {
             let clip = skeleton
-                .read_amc(
-                    dir.join(format!("cmu-135-asfamc/{take}.amc")),
-                    ReadOptions::default(),
-                )
+                .read_amc(dir.join(format!("cmu-135-asfamc/{take}.amc")), ReadOptions::default())
                 .unwrap_or_else(|e| panic!("{e}"));
             clips.push((take.to_string(), clip));
         }
@@ -299,14 +226,8 @@ fn mocap_cmu_kicks_lift_the_labelled_foot() {
             _ => (Site::LeftFoot, Site::RightFoot),
         };
         let (k, s) = (at(&out, kick).z, at(&out, stand).z);
-        assert!(
-            k < s - 0.8,
-            "{take} frame {frame}: {kick} at {k}, {stand} at {s}"
-        );
-        assert!(
-            k < at(&out, Site::Waist).z,
-            "{take} frame {frame}: kick below the waist"
-        );
+        assert!(k < s - 0.8, "{take} frame {frame}: {kick} at {k}, {stand} at {s}");
+        assert!(k < at(&out, Site::Waist).z, "{take} frame {frame}: kick below the waist");
         checked += 1;
     }
     assert_eq!(checked, 14);
@@ -321,14 +242,10 @@ fn mocap_truncated_copies_name_file_and_line() {
     let text = std::fs::read_to_string(&bvh_src).expect("sample");
     let cut = tmp.path().join("cut.bvh");
     std::fs::write(&cut, &text[..text.len() * 2 / 3]).expect("write");
-    let e = bvh::read_with(&cut, ReadOptions::default().with_fps(100.0))
-        .expect_err("truncated BVH must fail");
+    let e = bvh::read_with(&cut, ReadOptions::default().with_fps(100.0)).expect_err("truncated BVH must fail");
     let msg = e.to_string();
     let line = e.line().expect("a line");
-    assert!(
-        msg.starts_with(&format!("{}:{line}: ", cut.display())),
-        "{msg}"
-    );
+    assert!(msg.starts_with(&format!("{}:{line}: ", cut.display())), "{msg}");
     assert!(msg.contains("values") || msg.contains("truncated"), "{msg}");
     // Cut at a line boundary: whole frames missing.
     let lines: Vec<&str> = text.lines().collect();
@@ -342,16 +259,10 @@ fn mocap_truncated_copies_name_file_and_line() {
     let text = std::fs::read_to_string(&amc_src).expect("amc");
     let cut = tmp.path().join("cut.amc");
     std::fs::write(&cut, &text[..text.len() / 2]).expect("write");
-    let skeleton =
-        AsfSkeleton::read(dir.join("cmu-135-asfamc/135.asf"), ReadOptions::default()).expect("asf");
-    let e = skeleton
-        .read_amc(&cut, ReadOptions::default())
-        .expect_err("truncated AMC must fail");
+    let skeleton = AsfSkeleton::read(dir.join("cmu-135-asfamc/135.asf"), ReadOptions::default()).expect("asf");
+    let e = skeleton.read_amc(&cut, ReadOptions::default()).expect_err("truncated AMC must fail");
     let msg = e.to_string();
-    assert!(
-        msg.starts_with(&format!("{}:{}: ", cut.display(), e.line().expect("line"))),
-        "{msg}"
-    );
+    assert!(msg.starts_with(&format!("{}:{}: ", cut.display(), e.line().expect("line"))), "{msg}");
 }
 
 #[test]

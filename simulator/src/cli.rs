@@ -14,7 +14,11 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 #[derive(Parser, Debug, Clone)]
-#[command(name = "buyofu-sim", version, about = "A Flock of Birds or Polhemus Liberty, byte for byte, on a pseudo-terminal")]
+#[command(
+    name = "buyofu-sim",
+    version,
+    about = "A Flock of Birds or Polhemus Liberty, byte for byte, on a pseudo-terminal"
+)]
 pub struct Options {
     /// Device to emulate: flock or liberty.
     #[arg(long, default_value = "flock")]
@@ -111,7 +115,12 @@ impl Options {
                     bail!("--sensors {}: a Liberty has 1–16 stations", self.sensors);
                 }
                 let reset = Duration::from_secs(10).div_f64(if self.max { 1000.0 } else { self.speed.max(1e-3) });
-                Box::new(LibertyDevice::new(LibertyDeviceConfig { sensors: self.sensors, rate_hz: rate, reset, ..Default::default() }))
+                Box::new(LibertyDevice::new(LibertyDeviceConfig {
+                    sensors: self.sensors,
+                    rate_hz: rate,
+                    reset,
+                    ..Default::default()
+                }))
             }
         })
     }

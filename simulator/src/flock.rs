@@ -12,10 +12,9 @@
 use crate::device::{Device, Sensors};
 use buyofu::frame::Pose;
 use buyofu::tracker::flock::{
-    measurement_rate_hz, measurement_rate_word, rotation_of_angle_words, rotation_of_sin_cos_words,
-    status, AddressingMode, AutoConfig, Codec, Command, CommandParser, FlockStatus, Format,
-    Hemisphere, ModelId, Param, PositionScaling, Reply, ReportRate, Setting, UnitStatus,
-    FULL_SCALE_ERC_IN,
+    measurement_rate_hz, measurement_rate_word, rotation_of_angle_words, rotation_of_sin_cos_words, status,
+    AddressingMode, AutoConfig, Codec, Command, CommandParser, FlockStatus, Format, Hemisphere, ModelId, Param,
+    PositionScaling, Reply, ReportRate, Setting, UnitStatus, FULL_SCALE_ERC_IN,
 };
 use glam::{Quat, Vec3};
 use std::time::Duration;
@@ -35,11 +34,7 @@ pub struct FlockDeviceConfig {
 
 impl Default for FlockDeviceConfig {
     fn default() -> Self {
-        FlockDeviceConfig {
-            sensors: 15,
-            erc: Some(1),
-            rate_hz: 100.0,
-        }
+        FlockDeviceConfig { sensors: 15, erc: Some(1), rate_hz: 100.0 }
     }
 }
 
@@ -75,9 +70,7 @@ const RATE_RANGE_HZ: (f32, f32) = (1.0, 255.0);
 /// the Bird's manual gives; the spec names the parameter without a formula.
 pub fn rate_count(rate_hz: f32, crystal_mhz: u16) -> u16 {
     let quarter_ms = 1000.0 / rate_hz / 4.0 - 0.3;
-    (quarter_ms * crystal_mhz as f32 * 1000.0 / 8.0)
-        .round()
-        .clamp(0.0, u16::MAX as f32) as u16
+    (quarter_ms * crystal_mhz as f32 * 1000.0 / 8.0).round().clamp(0.0, u16::MAX as f32) as u16
 }
 
 /// The rate of a parameter 6 count (inverse of [`rate_count`]).
@@ -151,9 +144,7 @@ impl FlockDevice {
     /// moves to its last address.
     pub fn new(config: FlockDeviceConfig) -> FlockDevice {
         let max_units = AddressingMode::Expanded.max_address() as usize;
-        let sensors = config
-            .sensors
-            .min(max_units - config.erc.is_some() as usize);
+        let sensors = config.sensors.min(max_units - config.erc.is_some() as usize);
         let n_units = (sensors + config.erc.is_some() as usize).max(1);
         let erc = config.erc.map(|a| a.clamp(1, n_units as u8));
         let units: Vec<Unit> = (1..=n_units as u8)
@@ -162,15 +153,9 @@ impl FlockDevice {
                 Unit::power_on(!is_erc && sensors > 0, is_erc)
             })
             .collect();
-        let receivers = (1..=n_units as u8)
-            .filter(|&a| units[a as usize - 1].receiver)
-            .collect();
+        let receivers = (1..=n_units as u8).filter(|&a| units[a as usize - 1].receiver).collect();
         let addressing = AddressingMode::for_units(n_units).unwrap_or(AddressingMode::Expanded);
-        let config = FlockDeviceConfig {
-            sensors,
-            erc,
-            ..config
-        };
+        let config = FlockDeviceConfig { sensors, erc, ..config };
         FlockDevice {
             rate_hz: config.rate_hz.clamp(RATE_RANGE_HZ.0, RATE_RANGE_HZ.1),
             examined: 0,
@@ -253,32 +238,18 @@ impl FlockDevice {
     /// Applies `f` to the prefixed unit (none if there is no such unit), or to every unit.
     fn apply(&mut self, prefix: Option<u8>, f: impl FnMut(&mut Unit)) {
         match prefix {
-            Some(a) => self
-                .units
-                .get_mut((a as usize).wrapping_sub(1))
-                .into_iter()
-                .for_each(f),
+            Some(a) => self.units.get_mut((a as usize).wrapping_sub(1)).into_iter().for_each(f),
             None => self.units.iter_mut().for_each(f),
         }
     }
 
     /// The pose a receiver reports for a world pose (see the module documentation).
     fn reported(&self, unit: &Unit, world: &Pose) -> Pose {
-        let placement = self
-            .receivers
-            .first()
-            .and_then(|&a| self.unit(a))
-            .map_or(Hemisphere::Forward, |u| u.hemisphere);
+        let placement =
+            self.receivers.first().and_then(|&a| self.unit(a)).map_or(Hemisphere::Forward, |u| u.hemisphere);
         let rel = world.pos - transmitter_position(placement);
-        let pos = if unit.hemisphere.contains(rel) {
-            rel
-        } else {
-            -rel
-        };
-        Pose {
-            pos,
-            rot: unit.reference.conjugate() * world.rot * unit.align.conjugate(),
-        }
+        let pos = if unit.hemisphere.contains(rel) { rel } else { -rel };
+        Pose { pos, rot: unit.reference.conjugate() * world.rot * unit.align.conjugate() }
     }
 
     /// Appends the records of one measurement: every running receiver in group mode,
@@ -297,13 +268,7 @@ impl FlockDevice {
             let world = poses.get(i).copied().unwrap_or(Pose::IDENTITY);
             let codec = Codec::new(self.full_scale_in(a));
             let address = self.group.then_some(a);
-            codec.encode_record(
-                out,
-                unit.format,
-                &self.reported(unit, &world),
-                address,
-                unit.button.then_some(0),
-            );
+            codec.encode_record(out, unit.format, &self.reported(unit, &world), address, unit.button.then_some(0));
         }
     }
 
@@ -354,24 +319,18 @@ impl FlockDevice {
         let unit = *self.unit(address)?;
         Some(match param {
             Param::BirdStatus => Reply::BirdStatus(self.bird_status(address, &unit)),
-            Param::SoftwareRevision => Reply::SoftwareRevision {
-                major: SOFTWARE_REVISION.0,
-                minor: SOFTWARE_REVISION.1,
-            },
+            Param::SoftwareRevision => {
+                Reply::SoftwareRevision { major: SOFTWARE_REVISION.0, minor: SOFTWARE_REVISION.1 }
+            }
             Param::CrystalSpeed => Reply::CrystalSpeed(CRYSTAL_MHZ),
             Param::PositionScaling => Reply::PositionScaling(unit.scaling),
             Param::Filter => Reply::Filter(unit.filter),
-            Param::MeasurementRateCount => {
-                Reply::MeasurementRateCount(rate_count(self.rate_hz, CRYSTAL_MHZ))
-            }
+            Param::MeasurementRateCount => Reply::MeasurementRateCount(rate_count(self.rate_hz, CRYSTAL_MHZ)),
             Param::MeasurementRate => Reply::MeasurementRate(measurement_rate_word(self.rate_hz)),
             // Reading the error code clears it, as on the device.
             Param::ErrorCode => Reply::ErrorCode(std::mem::take(&mut self.error)),
             Param::ModelId => Reply::ModelId(if unit.erc { ModelId::ERC } else { ModelId::FOB }),
-            Param::ExpandedError => Reply::ExpandedError {
-                code: self.error,
-                address,
-            },
+            Param::ExpandedError => Reply::ExpandedError { code: self.error, address },
             Param::AddressingMode => Reply::AddressingMode(self.addressing),
             Param::FbbAddress => Reply::FbbAddress(address),
             Param::Hemisphere => Reply::Hemisphere(unit.hemisphere),
@@ -381,9 +340,7 @@ impl FlockDevice {
                 mode: self.addressing,
                 config_mode: 0,
                 units: self.configured as u16,
-                running: (1..=self.units.len() as u8)
-                    .filter(|&a| self.running(a))
-                    .fold(0u128, |m, a| m | 1 << (a - 1)),
+                running: (1..=self.units.len() as u8).filter(|&a| self.running(a)).fold(0u128, |m, a| m | 1 << (a - 1)),
             }),
         })
     }
@@ -414,13 +371,7 @@ impl FlockDevice {
     }
 
     /// Carries out one command; appends any answer to `out`.
-    fn execute(
-        &mut self,
-        prefix: Option<u8>,
-        command: Command,
-        sensors: &mut dyn Sensors,
-        out: &mut Vec<u8>,
-    ) {
+    fn execute(&mut self, prefix: Option<u8>, command: Command, sensors: &mut dyn Sensors, out: &mut Vec<u8>) {
         let target = prefix.unwrap_or(MASTER);
         match command {
             Command::Point => {
@@ -480,9 +431,9 @@ impl Device for FlockDevice {
 
     fn stream_period(&self) -> Option<Duration> {
         match self.streaming {
-            Some(_) if !self.asleep => Some(Duration::from_secs_f64(
-                self.report.divisor() as f64 / self.rate_hz as f64,
-            )),
+            Some(_) if !self.asleep => {
+                Some(Duration::from_secs_f64(self.report.divisor() as f64 / self.rate_hz as f64))
+            }
             _ => None,
         }
     }
@@ -539,10 +490,7 @@ mod tests {
                 }
             })
             .collect();
-        Fixed {
-            poses,
-            measurements: 0,
-        }
+        Fixed { poses, measurements: 0 }
     }
 
     fn send(dev: &mut FlockDevice, s: &mut Fixed, bytes: &[u8]) -> Vec<u8> {
@@ -562,18 +510,12 @@ mod tests {
 
     /// Auto-config, group mode, and `format` on every unit, as a host would.
     fn configure_group(dev: &mut FlockDevice, s: &mut Fixed, format: Format) {
-        let mut bytes = cmd(
-            Command::Change(Setting::AutoConfig(dev.units() as u8)),
-            None,
-        );
+        let mut bytes = cmd(Command::Change(Setting::AutoConfig(dev.units() as u8)), None);
         bytes.extend(cmd(Command::Change(Setting::GroupMode(true)), None));
         for a in 1..=dev.units() as u8 {
             bytes.extend(cmd(Command::Format(format), Some(a)));
         }
-        assert!(
-            send(dev, s, &bytes).is_empty(),
-            "configuration commands answer nothing"
-        );
+        assert!(send(dev, s, &bytes).is_empty(), "configuration commands answer nothing");
     }
 
     fn frames(lx: &mut FlockLexer, bytes: &[u8]) -> Vec<Frame> {
@@ -587,10 +529,7 @@ mod tests {
 
     /// What receiver `i` should report, computed from the placement alone.
     fn expected(world: &Pose, h: Hemisphere) -> Pose {
-        Pose {
-            pos: world.pos - transmitter_position(h),
-            rot: world.rot,
-        }
+        Pose { pos: world.pos - transmitter_position(h), rot: world.rot }
     }
 
     fn check_frame(frame: &Frame, s: &Fixed, format: Format, full_scale_in: f32) {
@@ -599,18 +538,12 @@ mod tests {
             assert!(got.valid, "sensor {i}");
             let want = expected(&s.poses[i], Hemisphere::Forward);
             if format.has_position() {
-                assert!(
-                    (got.pose.pos - want.pos).abs().max_element() <= lsb_m,
-                    "{format:?} sensor {i} position"
-                );
+                assert!((got.pose.pos - want.pos).abs().max_element() <= lsb_m, "{format:?} sensor {i} position");
             } else {
                 assert_eq!(got.pose.pos, Vec3::ZERO);
             }
             if format != Format::Position {
-                assert!(
-                    rotation_angle(got.pose.rot, want.rot) < 1.5e-3,
-                    "{format:?} sensor {i} orientation"
-                );
+                assert!(rotation_angle(got.pose.rot, want.rot) < 1.5e-3, "{format:?} sensor {i} orientation");
             }
         }
     }
@@ -619,11 +552,7 @@ mod tests {
     fn group_round_trip_every_format_and_erc_placement() {
         for erc in [Some(1), Some(2), None] {
             for format in Format::ALL {
-                let mut dev = FlockDevice::new(FlockDeviceConfig {
-                    sensors: 4,
-                    erc,
-                    rate_hz: 100.0,
-                });
+                let mut dev = FlockDevice::new(FlockDeviceConfig { sensors: 4, erc, rate_hz: 100.0 });
                 let want_receivers: Vec<u8> = match erc {
                     Some(1) => vec![2, 3, 4, 5],
                     Some(2) => vec![1, 3, 4, 5],
@@ -633,19 +562,10 @@ mod tests {
                 let mut s = fixed(4);
                 configure_group(&mut dev, &mut s, format);
                 let out = send(&mut dev, &mut s, b"B");
-                let layout = RecordLayout {
-                    format,
-                    button: false,
-                    group: true,
-                };
+                let layout = RecordLayout { format, button: false, group: true };
                 assert_eq!(out.len(), 4 * layout.len(), "{erc:?} {format:?}");
-                let full_scale = if erc.is_some() {
-                    FULL_SCALE_ERC_IN
-                } else {
-                    FULL_SCALE_STANDARD_IN
-                };
-                let mut lx =
-                    FlockLexer::new(layout, Codec::new(full_scale), dev.receivers()).unwrap();
+                let full_scale = if erc.is_some() { FULL_SCALE_ERC_IN } else { FULL_SCALE_STANDARD_IN };
+                let mut lx = FlockLexer::new(layout, Codec::new(full_scale), dev.receivers()).unwrap();
                 let f = frames(&mut lx, &out);
                 assert_eq!(f.len(), 1);
                 check_frame(&f[0], &s, format, full_scale);
@@ -657,21 +577,13 @@ mod tests {
 
     #[test]
     fn standalone_bird_with_button_byte() {
-        let mut dev = FlockDevice::new(FlockDeviceConfig {
-            sensors: 1,
-            erc: None,
-            rate_hz: 100.0,
-        });
+        let mut dev = FlockDevice::new(FlockDeviceConfig { sensors: 1, erc: None, rate_hz: 100.0 });
         let mut s = fixed(1);
         let mut setup = cmd(Command::Format(Format::PositionQuaternion), None);
         setup.extend(cmd(Command::ButtonMode(true), None));
         assert!(send(&mut dev, &mut s, &setup).is_empty());
         let out = send(&mut dev, &mut s, b"B");
-        let layout = RecordLayout {
-            format: Format::PositionQuaternion,
-            button: true,
-            group: false,
-        };
+        let layout = RecordLayout { format: Format::PositionQuaternion, button: true, group: false };
         assert_eq!(out.len(), layout.len());
         assert_eq!(out[14], 0, "no button pressed");
         let mut lx = FlockLexer::new(layout, Codec::new(36.0), &[1]).unwrap();
@@ -686,31 +598,15 @@ mod tests {
         assert_eq!(dev.units(), 16);
         assert_eq!(dev.addressing_mode(), AddressingMode::Expanded);
         assert_eq!(dev.receivers(), &(2..=16).collect::<Vec<u8>>()[..]);
-        assert_eq!(
-            examine(&mut dev, &mut s, Param::AddressingMode),
-            Reply::AddressingMode(AddressingMode::Expanded)
-        );
+        assert_eq!(examine(&mut dev, &mut s, Param::AddressingMode), Reply::AddressingMode(AddressingMode::Expanded));
         configure_group(&mut dev, &mut s, Format::PositionAngles);
         // Address 16 takes the expanded prefix 0xE0: give it a different format.
         assert_eq!(cmd(Command::Format(Format::Position), Some(16))[0], 0xE0);
-        send(
-            &mut dev,
-            &mut s,
-            &cmd(Command::Format(Format::Position), Some(16)),
-        );
+        send(&mut dev, &mut s, &cmd(Command::Format(Format::Position), Some(16)));
         let out = send(&mut dev, &mut s, b"B");
         assert_eq!(out.len(), 14 * 13 + (6 + 1));
-        let layout = RecordLayout {
-            format: Format::PositionAngles,
-            button: false,
-            group: true,
-        };
-        let mut lx = FlockLexer::new(
-            layout,
-            Codec::new(FULL_SCALE_ERC_IN),
-            &(2..=15).collect::<Vec<u8>>(),
-        )
-        .unwrap();
+        let layout = RecordLayout { format: Format::PositionAngles, button: false, group: true };
+        let mut lx = FlockLexer::new(layout, Codec::new(FULL_SCALE_ERC_IN), &(2..=15).collect::<Vec<u8>>()).unwrap();
         let f = frames(&mut lx, &out[..14 * 13]);
         assert_eq!(f.len(), 1);
         assert_eq!(f[0].valid_count(), 14);
@@ -726,49 +622,23 @@ mod tests {
 
     #[test]
     fn stream_period_follows_report_and_measurement_rate() {
-        let mut dev = FlockDevice::new(FlockDeviceConfig {
-            sensors: 2,
-            erc: Some(1),
-            rate_hz: 100.0,
-        });
+        let mut dev = FlockDevice::new(FlockDeviceConfig { sensors: 2, erc: Some(1), rate_hz: 100.0 });
         let mut s = fixed(2);
         configure_group(&mut dev, &mut s, Format::PositionAngles);
         assert_eq!(dev.stream_period(), None);
         for (r, ms) in [(b'Q', 10), (b'R', 20), (b'S', 80), (b'T', 320)] {
             send(&mut dev, &mut s, &[r, b'@']);
-            assert_eq!(
-                dev.stream_period(),
-                Some(Duration::from_millis(ms)),
-                "{}",
-                r as char
-            );
+            assert_eq!(dev.stream_period(), Some(Duration::from_millis(ms)), "{}", r as char);
         }
         send(&mut dev, &mut s, b"Q");
-        send(
-            &mut dev,
-            &mut s,
-            &cmd(
-                Command::Change(Setting::MeasurementRate(measurement_rate_word(50.0))),
-                None,
-            ),
-        );
+        send(&mut dev, &mut s, &cmd(Command::Change(Setting::MeasurementRate(measurement_rate_word(50.0))), None));
         assert_eq!(dev.stream_period(), Some(Duration::from_millis(20)));
-        assert_eq!(
-            examine(&mut dev, &mut s, Param::MeasurementRate),
-            Reply::MeasurementRate(50 * 256)
-        );
+        assert_eq!(examine(&mut dev, &mut s, Param::MeasurementRate), Reply::MeasurementRate(50 * 256));
         // A count sets the rate too, and reads back consistently.
         let count = rate_count(80.0, CRYSTAL_MHZ);
-        send(
-            &mut dev,
-            &mut s,
-            &cmd(Command::Change(Setting::MeasurementRateCount(count)), None),
-        );
+        send(&mut dev, &mut s, &cmd(Command::Change(Setting::MeasurementRateCount(count)), None));
         assert!((dev.rate_hz() - 80.0).abs() < 0.05);
-        assert_eq!(
-            examine(&mut dev, &mut s, Param::MeasurementRateCount),
-            Reply::MeasurementRateCount(count)
-        );
+        assert_eq!(examine(&mut dev, &mut s, Param::MeasurementRateCount), Reply::MeasurementRateCount(count));
 
         let mut out = Vec::new();
         dev.emit_stream(&mut s, &mut out);
@@ -787,31 +657,18 @@ mod tests {
 
     #[test]
     fn commands_while_streaming_are_obeyed() {
-        let mut dev = FlockDevice::new(FlockDeviceConfig {
-            sensors: 1,
-            erc: Some(1),
-            rate_hz: 100.0,
-        });
+        let mut dev = FlockDevice::new(FlockDeviceConfig { sensors: 1, erc: Some(1), rate_hz: 100.0 });
         let mut s = fixed(1);
         configure_group(&mut dev, &mut s, Format::PositionAngles);
         send(&mut dev, &mut s, b"@");
-        assert!(send(
-            &mut dev,
-            &mut s,
-            &cmd(Command::Hemisphere(Hemisphere::Lower), Some(2))
-        )
-        .is_empty());
+        assert!(send(&mut dev, &mut s, &cmd(Command::Hemisphere(Hemisphere::Lower), Some(2))).is_empty());
         assert_eq!(dev.unit(2).map(|u| u.hemisphere), Some(Hemisphere::Lower));
         assert!(dev.stream_period().is_some(), "still streaming");
     }
 
     #[test]
     fn examine_replies() {
-        let mut dev = FlockDevice::new(FlockDeviceConfig {
-            sensors: 3,
-            erc: Some(2),
-            rate_hz: 100.0,
-        });
+        let mut dev = FlockDevice::new(FlockDeviceConfig { sensors: 3, erc: Some(2), rate_hz: 100.0 });
         let mut s = fixed(3);
         // Before auto-configuration: master, running, not initialized, POSITION/ANGLES.
         let before = match examine(&mut dev, &mut s, Param::BirdStatus) {
@@ -820,24 +677,15 @@ mod tests {
         };
         assert_eq!(before & status::MASTER, status::MASTER);
         assert_eq!(before & status::INITIALIZED, 0);
-        assert_eq!(
-            before & status::FORMAT_MASK,
-            Format::PositionAngles.status_code() << 1
-        );
+        assert_eq!(before & status::FORMAT_MASK, Format::PositionAngles.status_code() << 1);
         configure_group(&mut dev, &mut s, Format::Quaternion);
         send(&mut dev, &mut s, b"@");
         let w = match examine(&mut dev, &mut s, Param::BirdStatus) {
             Reply::BirdStatus(w) => w,
             r => panic!("{r:?}"),
         };
-        assert_eq!(
-            w & (status::INITIALIZED | status::RUNNING | status::STREAMING),
-            0x5001
-        );
-        assert_eq!(
-            w & status::FORMAT_MASK,
-            Format::Quaternion.status_code() << 1
-        );
+        assert_eq!(w & (status::INITIALIZED | status::RUNNING | status::STREAMING), 0x5001);
+        assert_eq!(w & status::FORMAT_MASK, Format::Quaternion.status_code() << 1);
         assert_eq!(w & status::EXPANDED, 0);
         send(&mut dev, &mut s, b"B");
         send(&mut dev, &mut s, b"G");
@@ -845,10 +693,7 @@ mod tests {
             Reply::BirdStatus(w) => w,
             r => panic!("{r:?}"),
         };
-        assert_eq!(
-            asleep & (status::SLEEPING | status::RUNNING | status::STREAMING),
-            status::SLEEPING
-        );
+        assert_eq!(asleep & (status::SLEEPING | status::RUNNING | status::STREAMING), status::SLEEPING);
         send(&mut dev, &mut s, b"F");
 
         let st = match examine(&mut dev, &mut s, Param::FlockStatus) {
@@ -860,33 +705,15 @@ mod tests {
         assert_eq!(st.get(4), UnitStatus(0xE0));
         assert_eq!(st.get(5), UnitStatus(0));
         let simple = [
-            (
-                Param::SoftwareRevision,
-                Reply::SoftwareRevision {
-                    major: 3,
-                    minor: 71,
-                },
-            ),
+            (Param::SoftwareRevision, Reply::SoftwareRevision { major: 3, minor: 71 }),
             (Param::CrystalSpeed, Reply::CrystalSpeed(25)),
-            (
-                Param::PositionScaling,
-                Reply::PositionScaling(PositionScaling::In36),
-            ),
+            (Param::PositionScaling, Reply::PositionScaling(PositionScaling::In36)),
             (Param::Filter, Reply::Filter(0)),
             (Param::MeasurementRate, Reply::MeasurementRate(25600)),
             (Param::ErrorCode, Reply::ErrorCode(0)),
             (Param::ModelId, Reply::ModelId(ModelId::FOB)),
-            (
-                Param::ExpandedError,
-                Reply::ExpandedError {
-                    code: 0,
-                    address: 1,
-                },
-            ),
-            (
-                Param::AddressingMode,
-                Reply::AddressingMode(AddressingMode::Normal),
-            ),
+            (Param::ExpandedError, Reply::ExpandedError { code: 0, address: 1 }),
+            (Param::AddressingMode, Reply::AddressingMode(AddressingMode::Normal)),
             (Param::FbbAddress, Reply::FbbAddress(1)),
             (Param::Hemisphere, Reply::Hemisphere(Hemisphere::Forward)),
             (Param::GroupMode, Reply::GroupMode(true)),
@@ -904,110 +731,37 @@ mod tests {
             assert_eq!(examine(&mut dev, &mut s, p), want, "{p:?}");
         }
         // Prefixed examines answer for that unit.
-        let erc_id = send(
-            &mut dev,
-            &mut s,
-            &cmd(Command::Examine(Param::ModelId), Some(2)),
-        );
+        let erc_id = send(&mut dev, &mut s, &cmd(Command::Examine(Param::ModelId), Some(2)));
         assert_eq!(erc_id, ModelId::ERC.0);
-        let addr = send(
-            &mut dev,
-            &mut s,
-            &cmd(Command::Examine(Param::FbbAddress), Some(3)),
-        );
+        let addr = send(&mut dev, &mut s, &cmd(Command::Examine(Param::FbbAddress), Some(3)));
         assert_eq!(addr, [3]);
-        assert!(
-            send(
-                &mut dev,
-                &mut s,
-                &cmd(Command::Examine(Param::FbbAddress), Some(9))
-            )
-            .is_empty(),
-            "no unit 9"
-        );
+        assert!(send(&mut dev, &mut s, &cmd(Command::Examine(Param::FbbAddress), Some(9))).is_empty(), "no unit 9");
         assert_eq!(s.measurements, 1, "examines take no measurement");
     }
 
     #[test]
     fn changes_take_effect() {
-        let mut dev = FlockDevice::new(FlockDeviceConfig {
-            sensors: 2,
-            erc: None,
-            rate_hz: 100.0,
-        });
+        let mut dev = FlockDevice::new(FlockDeviceConfig { sensors: 2, erc: None, rate_hz: 100.0 });
         let mut s = fixed(2);
         configure_group(&mut dev, &mut s, Format::Position);
         assert_eq!(dev.full_scale_in(1), 36.0);
-        send(
-            &mut dev,
-            &mut s,
-            &cmd(
-                Command::Change(Setting::PositionScaling(PositionScaling::In72)),
-                None,
-            ),
-        );
+        send(&mut dev, &mut s, &cmd(Command::Change(Setting::PositionScaling(PositionScaling::In72)), None));
         assert_eq!(dev.full_scale_in(1), 72.0);
-        assert_eq!(
-            examine(&mut dev, &mut s, Param::PositionScaling),
-            Reply::PositionScaling(PositionScaling::In72)
-        );
-        send(
-            &mut dev,
-            &mut s,
-            &cmd(Command::Change(Setting::Filter(3)), Some(2)),
-        );
-        assert_eq!(
-            send(
-                &mut dev,
-                &mut s,
-                &cmd(Command::Examine(Param::Filter), Some(2))
-            ),
-            [3, 0]
-        );
-        send(
-            &mut dev,
-            &mut s,
-            &cmd(
-                Command::Change(Setting::Hemisphere(Hemisphere::Aft)),
-                Some(1),
-            ),
-        );
-        assert_eq!(
-            examine(&mut dev, &mut s, Param::Hemisphere),
-            Reply::Hemisphere(Hemisphere::Aft)
-        );
-        send(
-            &mut dev,
-            &mut s,
-            &cmd(Command::Change(Setting::GroupMode(false)), None),
-        );
+        assert_eq!(examine(&mut dev, &mut s, Param::PositionScaling), Reply::PositionScaling(PositionScaling::In72));
+        send(&mut dev, &mut s, &cmd(Command::Change(Setting::Filter(3)), Some(2)));
+        assert_eq!(send(&mut dev, &mut s, &cmd(Command::Examine(Param::Filter), Some(2))), [3, 0]);
+        send(&mut dev, &mut s, &cmd(Command::Change(Setting::Hemisphere(Hemisphere::Aft)), Some(1)));
+        assert_eq!(examine(&mut dev, &mut s, Param::Hemisphere), Reply::Hemisphere(Hemisphere::Aft));
+        send(&mut dev, &mut s, &cmd(Command::Change(Setting::GroupMode(false)), None));
         assert!(!dev.group_mode());
         // Auto-configuring fewer units: the rest stop.
-        send(
-            &mut dev,
-            &mut s,
-            &cmd(Command::Change(Setting::GroupMode(true)), None),
-        );
-        send(
-            &mut dev,
-            &mut s,
-            &cmd(Command::Change(Setting::AutoConfig(1)), None),
-        );
+        send(&mut dev, &mut s, &cmd(Command::Change(Setting::GroupMode(true)), None));
+        send(&mut dev, &mut s, &cmd(Command::Change(Setting::AutoConfig(1)), None));
         assert_eq!(send(&mut dev, &mut s, b"B").len(), 7, "only unit 1 runs");
         // An impossible auto-configuration is refused with an error code, read once.
-        send(
-            &mut dev,
-            &mut s,
-            &cmd(Command::Change(Setting::AutoConfig(9)), None),
-        );
-        assert_eq!(
-            examine(&mut dev, &mut s, Param::ErrorCode),
-            Reply::ErrorCode(ERROR_AUTOCONFIG)
-        );
-        assert_eq!(
-            examine(&mut dev, &mut s, Param::ErrorCode),
-            Reply::ErrorCode(0)
-        );
+        send(&mut dev, &mut s, &cmd(Command::Change(Setting::AutoConfig(9)), None));
+        assert_eq!(examine(&mut dev, &mut s, Param::ErrorCode), Reply::ErrorCode(ERROR_AUTOCONFIG));
+        assert_eq!(examine(&mut dev, &mut s, Param::ErrorCode), Reply::ErrorCode(0));
         // FBB RESET returns the slaves to power-on settings.
         send(&mut dev, &mut s, b"/");
         assert_eq!(dev.unit(2).map(|u| u.format), Some(Format::PositionAngles));
@@ -1021,103 +775,51 @@ mod tests {
 
     #[test]
     fn hemisphere_mirror_and_clamp() {
-        let mut dev = FlockDevice::new(FlockDeviceConfig {
-            sensors: 1,
-            erc: None,
-            rate_hz: 100.0,
-        });
+        let mut dev = FlockDevice::new(FlockDeviceConfig { sensors: 1, erc: None, rate_hz: 100.0 });
         // Behind a forward transmitter: reported mirrored through it.
-        let behind = Pose {
-            pos: transmitter_position(Hemisphere::Forward) + Vec3::new(-0.3, 0.1, 0.2),
-            rot: Quat::IDENTITY,
-        };
-        let mut s = Fixed {
-            poses: vec![behind],
-            measurements: 0,
-        };
+        let behind =
+            Pose { pos: transmitter_position(Hemisphere::Forward) + Vec3::new(-0.3, 0.1, 0.2), rot: Quat::IDENTITY };
+        let mut s = Fixed { poses: vec![behind], measurements: 0 };
         send(&mut dev, &mut s, b"V");
         let out = send(&mut dev, &mut s, b"B");
-        let layout = RecordLayout {
-            format: Format::Position,
-            button: false,
-            group: false,
-        };
+        let layout = RecordLayout { format: Format::Position, button: false, group: false };
         let mut lx = FlockLexer::new(layout, Codec::new(36.0), &[1]).unwrap();
         let got = frames(&mut lx, &out)[0].samples()[0];
-        assert!(
-            (got.pose.pos - Vec3::new(0.3, -0.1, -0.2)).length() < 0.002,
-            "{:?}",
-            got.pose.pos
-        );
+        assert!((got.pose.pos - Vec3::new(0.3, -0.1, -0.2)).length() < 0.002, "{:?}", got.pose.pos);
         assert!(!got.saturated);
         // Lower hemisphere: the transmitter is on the ceiling, a foot on the floor is
         // 2.8 m below it: beyond 36 in, so clamped and saturated.
-        send(
-            &mut dev,
-            &mut s,
-            &cmd(Command::Hemisphere(Hemisphere::Lower), None),
-        );
+        send(&mut dev, &mut s, &cmd(Command::Hemisphere(Hemisphere::Lower), None));
         s.poses[0].pos = Vec3::new(0.1, 0.0, 0.0);
         let out = send(&mut dev, &mut s, b"B");
         let got = frames(&mut lx, &out)[0].samples()[0];
         assert!(got.saturated);
-        assert!(
-            (got.pose.pos.z / INCH - 36.0).abs() < 0.01,
-            "clamped at full scale: {:?}",
-            got.pose.pos / INCH
-        );
+        assert!((got.pose.pos.z / INCH - 36.0).abs() < 0.01, "clamped at full scale: {:?}", got.pose.pos / INCH);
         assert_eq!(lx.stats().saturated_samples, 1);
     }
 
     #[test]
     fn reference_frame_and_angle_align_rotate_orientation() {
-        let mut dev = FlockDevice::new(FlockDeviceConfig {
-            sensors: 1,
-            erc: Some(1),
-            rate_hz: 100.0,
-        });
+        let mut dev = FlockDevice::new(FlockDeviceConfig { sensors: 1, erc: Some(1), rate_hz: 100.0 });
         let rot = quat_from_euler_deg(40.0, 10.0, -20.0);
-        let mut s = Fixed {
-            poses: vec![Pose {
-                pos: Vec3::ZERO,
-                rot,
-            }],
-            measurements: 0,
-        };
+        let mut s = Fixed { poses: vec![Pose { pos: Vec3::ZERO, rot }], measurements: 0 };
         configure_group(&mut dev, &mut s, Format::Angles);
         // Aligning to the sensor's own angles makes it read zero.
         send(
             &mut dev,
             &mut s,
-            &cmd(
-                Command::AngleAlign2(buyofu::tracker::flock::angle_words(40.0, 10.0, -20.0)),
-                Some(2),
-            ),
+            &cmd(Command::AngleAlign2(buyofu::tracker::flock::angle_words(40.0, 10.0, -20.0)), Some(2)),
         );
-        let layout = RecordLayout {
-            format: Format::Angles,
-            button: false,
-            group: true,
-        };
+        let layout = RecordLayout { format: Format::Angles, button: false, group: true };
         let mut lx = FlockLexer::new(layout, Codec::new(144.0), &[2]).unwrap();
         let got = frames(&mut lx, &send(&mut dev, &mut s, b"B"))[0].samples()[0];
         assert!(rotation_angle(got.pose.rot, Quat::IDENTITY) < 2e-3);
         // A reference frame turned like the sensor makes it read zero as well.
+        send(&mut dev, &mut s, &cmd(Command::AngleAlign1(buyofu::tracker::flock::sin_cos_words(0.0, 0.0, 0.0)), None));
         send(
             &mut dev,
             &mut s,
-            &cmd(
-                Command::AngleAlign1(buyofu::tracker::flock::sin_cos_words(0.0, 0.0, 0.0)),
-                None,
-            ),
-        );
-        send(
-            &mut dev,
-            &mut s,
-            &cmd(
-                Command::ReferenceFrame1(buyofu::tracker::flock::sin_cos_words(40.0, 10.0, -20.0)),
-                None,
-            ),
+            &cmd(Command::ReferenceFrame1(buyofu::tracker::flock::sin_cos_words(40.0, 10.0, -20.0)), None),
         );
         let got = frames(&mut lx, &send(&mut dev, &mut s, b"B"))[0].samples()[0];
         assert!(rotation_angle(got.pose.rot, Quat::IDENTITY) < 2e-3);
@@ -1188,10 +890,7 @@ mod tests {
         async fn read_frames(port: &mut Port, lx: &mut FlockLexer, n: usize) -> Vec<Frame> {
             let mut frames = Vec::new();
             while frames.len() < n {
-                let bytes = port
-                    .read_exact(1, Duration::from_secs(2), "records")
-                    .await
-                    .unwrap();
+                let bytes = port.read_exact(1, Duration::from_secs(2), "records").await.unwrap();
                 frames.extend(lx.push(bytes[0]));
             }
             frames
@@ -1200,20 +899,11 @@ mod tests {
         #[tokio::test]
         async fn startup_poll_and_stream_with_the_erc_at_2() {
             let (master, slave) = TTYPort::pair().unwrap();
-            let dev = FlockDevice::new(FlockDeviceConfig {
-                sensors: 3,
-                erc: Some(2),
-                rate_hz: 100.0,
-            });
+            let dev = FlockDevice::new(FlockDeviceConfig { sensors: 3, erc: Some(2), rate_hz: 100.0 });
             let (stop, handle) = serve(master, dev, fixed(3));
             let mut port = Port::open(&slave.name().unwrap(), 115_200).unwrap();
-            let setup = FlockSetup {
-                report: ReportRate::Every2,
-                ..FlockSetup::default()
-            };
-            let session = startup(&mut port, &setup, 3, &Waits::short())
-                .await
-                .unwrap();
+            let setup = FlockSetup { report: ReportRate::Every2, ..FlockSetup::default() };
+            let session = startup(&mut port, &setup, 3, &Waits::short()).await.unwrap();
             assert_eq!(session.receivers(), [1, 3, 4]);
             assert_eq!(session.erc(), Some(2));
             assert_eq!(session.full_scale_in(), 144.0);
@@ -1232,10 +922,7 @@ mod tests {
             let t0 = Instant::now();
             let f = read_frames(&mut port, &mut lx, 3).await;
             assert!(f.iter().all(|f| f.valid_count() == 3));
-            assert!(
-                t0.elapsed() >= Duration::from_millis(30),
-                "report rate R: 50 frames/s"
-            );
+            assert!(t0.elapsed() >= Duration::from_millis(30), "report rate R: 50 frames/s");
             shutdown(&mut port).await.unwrap();
             stop.store(true, Ordering::Relaxed);
             handle.join().unwrap();
@@ -1247,19 +934,10 @@ mod tests {
         #[tokio::test]
         async fn startup_fifteen_receivers_expanded() {
             let (master, slave) = TTYPort::pair().unwrap();
-            let (stop, handle) = serve(
-                master,
-                FlockDevice::new(FlockDeviceConfig::default()),
-                fixed(15),
-            );
+            let (stop, handle) = serve(master, FlockDevice::new(FlockDeviceConfig::default()), fixed(15));
             let mut port = Port::open(&slave.name().unwrap(), 115_200).unwrap();
-            let setup = FlockSetup {
-                mode: Mode::Poll,
-                ..FlockSetup::default()
-            };
-            let session = startup(&mut port, &setup, 15, &Waits::short())
-                .await
-                .unwrap();
+            let setup = FlockSetup { mode: Mode::Poll, ..FlockSetup::default() };
+            let session = startup(&mut port, &setup, 15, &Waits::short()).await.unwrap();
             assert_eq!(session.receivers(), &(2..=16).collect::<Vec<u8>>()[..]);
             assert_eq!(session.erc(), Some(1));
             assert_eq!(session.addressing(), AddressingMode::Expanded);
@@ -1277,26 +955,14 @@ mod tests {
         #[tokio::test]
         async fn startup_names_a_receiver_mismatch() {
             let (master, slave) = TTYPort::pair().unwrap();
-            let dev = FlockDevice::new(FlockDeviceConfig {
-                sensors: 2,
-                erc: None,
-                rate_hz: 100.0,
-            });
+            let dev = FlockDevice::new(FlockDeviceConfig { sensors: 2, erc: None, rate_hz: 100.0 });
             let (stop, handle) = serve(master, dev, fixed(2));
             let mut port = Port::open(&slave.name().unwrap(), 115_200).unwrap();
-            let setup = FlockSetup {
-                erc: false,
-                ..FlockSetup::default()
-            };
-            let err = startup(&mut port, &setup, 3, &Waits::short())
-                .await
-                .unwrap_err();
+            let setup = FlockSetup { erc: false, ..FlockSetup::default() };
+            let err = startup(&mut port, &setup, 3, &Waits::short()).await.unwrap_err();
             let msg = err.to_string();
             assert!(matches!(err, TrackerError::BadReply { .. }), "{msg}");
-            assert!(
-                msg.contains("expected 3") && msg.contains("[1, 2]"),
-                "{msg}"
-            );
+            assert!(msg.contains("expected 3") && msg.contains("[1, 2]"), "{msg}");
             stop.store(true, Ordering::Relaxed);
             handle.join().unwrap();
             drop(slave);

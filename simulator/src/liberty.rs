@@ -29,9 +29,8 @@
 use crate::device::{Device, Sensors};
 use buyofu::frame::Pose;
 use buyofu::tracker::liberty::{
-    encode_ascii_record, encode_ascii_station_map, encode_record, encode_station_map, Command,
-    CommandParser, Filter, ItemList, LibertyUnits, OutputFormat, Preamble, Record, StationMap,
-    StationSel, StationSet, MAX_STATIONS, RATE_HZ,
+    encode_ascii_record, encode_ascii_station_map, encode_record, encode_station_map, Command, CommandParser, Filter,
+    ItemList, LibertyUnits, OutputFormat, Preamble, Record, StationMap, StationSel, StationSet, MAX_STATIONS, RATE_HZ,
 };
 use glam::Vec3;
 use std::time::Duration;
@@ -185,18 +184,12 @@ impl LibertyDevice {
 
     /// The output list of a station (1–16).
     pub fn station_items(&self, station: u8) -> Option<ItemList> {
-        self.state
-            .lists
-            .get((station as usize).checked_sub(1)?)
-            .copied()
+        self.state.lists.get((station as usize).checked_sub(1)?).copied()
     }
 
     /// The hemisphere vector of a station (1–16), normalized.
     pub fn hemisphere(&self, station: u8) -> Option<Vec3> {
-        self.state
-            .hemispheres
-            .get((station as usize).checked_sub(1)?)
-            .copied()
+        self.state.hemispheres.get((station as usize).checked_sub(1)?).copied()
     }
 
     /// The position and attitude filters last set.
@@ -212,10 +205,7 @@ impl LibertyDevice {
     /// The stations: 1..=sensors, all detected and active.
     pub fn station_map(&self) -> StationMap {
         let s = StationSet::first(self.cfg.sensors);
-        StationMap {
-            detected: s,
-            active: s,
-        }
+        StationMap { detected: s, active: s }
     }
 
     /// The who-am-I reply: lines starting with `0`, each ended by CR LF.
@@ -236,13 +226,7 @@ impl LibertyDevice {
     }
 
     /// One record per active station, from one measurement.
-    fn emit_records(
-        &mut self,
-        command: u8,
-        frame_count: u32,
-        sensors: &mut dyn Sensors,
-        out: &mut Vec<u8>,
-    ) {
+    fn emit_records(&mut self, command: u8, frame_count: u32, sensors: &mut dyn Sensors, out: &mut Vec<u8>) {
         let now = sensors.time_us();
         let timestamp_ms = (now.saturating_sub(self.timestamp_epoch_us) / 1000) as u32;
         let poses = sensors.poses();
@@ -254,21 +238,14 @@ impl LibertyDevice {
                 station: i as u8 + 1,
                 command,
                 error: 0,
-                pose: Pose {
-                    pos,
-                    rot: world.rot,
-                },
+                pose: Pose { pos, rot: world.rot },
                 timestamp_ms,
                 frame_count,
                 distortion: 0,
             };
             match self.state.format {
-                OutputFormat::Binary => {
-                    encode_record(&rec, &self.state.lists[i], self.state.units, out)
-                }
-                OutputFormat::Ascii => {
-                    encode_ascii_record(&rec, &self.state.lists[i], self.state.units, out)
-                }
+                OutputFormat::Binary => encode_record(&rec, &self.state.lists[i], self.state.units, out),
+                OutputFormat::Ascii => encode_ascii_record(&rec, &self.state.lists[i], self.state.units, out),
             }
         }
     }
@@ -335,9 +312,7 @@ impl Device for LibertyDevice {
     }
 
     fn stream_period(&self) -> Option<Duration> {
-        self.state
-            .continuous
-            .then(|| Duration::from_secs_f64(1.0 / self.cfg.rate_hz as f64))
+        self.state.continuous.then(|| Duration::from_secs_f64(1.0 / self.cfg.rate_hz as f64))
     }
 
     fn emit_stream(&mut self, sensors: &mut dyn Sensors, out: &mut Vec<u8>) {

@@ -30,9 +30,9 @@ fn main() -> anyhow::Result<()> {
     let sim = buyofu_sim::cli::start(&opts).context("starting the simulator")?;
     // SAFETY: the handlers only store to atomics.
     unsafe {
-        libc::signal(libc::SIGINT, on_stop as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_stop as libc::sighandler_t);
-        libc::signal(libc::SIGUSR1, on_unplug as libc::sighandler_t);
+        libc::signal(libc::SIGINT, on_stop as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_stop as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGUSR1, on_unplug as *const () as libc::sighandler_t);
     }
     eprintln!(
         "buyofu-sim: {} with {} sensors on {}{} (SIGUSR1 unplugs for 1 s)",
@@ -49,6 +49,9 @@ fn main() -> anyhow::Result<()> {
         std::thread::sleep(Duration::from_millis(50));
     }
     let report = sim.stop()?;
-    eprintln!("buyofu-sim: {} measurements, {} bytes sent, {} received", report.measurements, report.bytes_out, report.bytes_in);
+    eprintln!(
+        "buyofu-sim: {} measurements, {} bytes sent, {} received",
+        report.measurements, report.bytes_out, report.bytes_in
+    );
     Ok(())
 }

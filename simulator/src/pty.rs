@@ -23,10 +23,7 @@ impl VirtualPort {
     /// Makes a new pty pair and points `link` (if given) at its slave.
     pub fn plug(link: Option<&Path>) -> io::Result<VirtualPort> {
         let (mut master, slave) = TTYPort::pair().map_err(io::Error::from)?;
-        let slave_path = slave
-            .name()
-            .map(PathBuf::from)
-            .ok_or_else(|| io::Error::other("pty slave has no name"))?;
+        let slave_path = slave.name().map(PathBuf::from).ok_or_else(|| io::Error::other("pty slave has no name"))?;
         master.set_timeout(Duration::from_millis(1)).map_err(io::Error::from)?;
         if let Some(link) = link {
             repoint(link, &slave_path)?;

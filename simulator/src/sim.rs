@@ -210,7 +210,14 @@ struct Runner {
 }
 
 impl Runner {
-    fn new(cfg: SimConfig, device: Box<dyn Device>, feed: Feed, port: VirtualPort, path: Arc<Mutex<PathBuf>>, count: Arc<AtomicU64>) -> Runner {
+    fn new(
+        cfg: SimConfig,
+        device: Box<dyn Device>,
+        feed: Feed,
+        port: VirtualPort,
+        path: Arc<Mutex<PathBuf>>,
+        count: Arc<AtomicU64>,
+    ) -> Runner {
         let clock = match cfg.pace {
             Pace::Speed(s) => Clock::timed(s),
             Pace::Max => Clock::lockstep(),
@@ -221,8 +228,27 @@ impl Runner {
             Feed::Replay(log) => (None, Some(Replay { log, next: 0, start_us: None })),
         };
         let all = vec![Pose::IDENTITY; source.as_ref().map_or(n, |s| s.sensors().max(n))];
-        let sensors = SimSensors { source, clock, all, n, noise: cfg.noise, rng: SmallRng::seed_from_u64(cfg.seed), count, step: Duration::ZERO };
-        Runner { cfg, device, sensors, replay, port: Some(port), path, report: SimReport::default(), next_stream_us: 0, out: Vec::with_capacity(4096) }
+        let sensors = SimSensors {
+            source,
+            clock,
+            all,
+            n,
+            noise: cfg.noise,
+            rng: SmallRng::seed_from_u64(cfg.seed),
+            count,
+            step: Duration::ZERO,
+        };
+        Runner {
+            cfg,
+            device,
+            sensors,
+            replay,
+            port: Some(port),
+            path,
+            report: SimReport::default(),
+            next_stream_us: 0,
+            out: Vec::with_capacity(4096),
+        }
     }
 
     fn run(&mut self, control: &mpsc::Receiver<Control>) -> io::Result<SimReport> {
@@ -358,7 +384,11 @@ impl Runner {
         while off < self.out.len() {
             match port.master().write(&self.out[off..]) {
                 Ok(n) => off += n,
-                Err(e) if e.kind() == io::ErrorKind::TimedOut || e.kind() == io::ErrorKind::WouldBlock || e.kind() == io::ErrorKind::Interrupted => {
+                Err(e)
+                    if e.kind() == io::ErrorKind::TimedOut
+                        || e.kind() == io::ErrorKind::WouldBlock
+                        || e.kind() == io::ErrorKind::Interrupted =>
+                {
                     if Instant::now() > deadline {
                         // The host stopped reading: a real device's bytes would be lost too.
                         break;

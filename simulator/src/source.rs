@@ -44,7 +44,8 @@ impl ClipSource {
     }
 
     fn from_clip(clip: buyofu::mocap::Clip, path: &Path) -> anyhow::Result<ClipSource> {
-        let player = SitePlayer::detect(Arc::new(clip)).with_context(|| format!("{}: no sensor sites", path.display()))?;
+        let player =
+            SitePlayer::detect(Arc::new(clip)).with_context(|| format!("{}: no sensor sites", path.display()))?;
         Ok(ClipSource { player, buf: [Pose::IDENTITY; 15] })
     }
 }
@@ -62,5 +63,101 @@ impl Source for ClipSource {
         self.player.sample(t, &mut self.buf);
         let n = out.len().min(15);
         out[..n].copy_from_slice(&self.buf[..n]);
+    }
+}
+
+use buyofu::synthetic::{write_truth, Actor, Performance, Sampler};
+use std::path::PathBuf;
+
+/// Frame rate of the recordings the synthetic performer writes (`--write-bvh`, `--truth`).
+pub const WRITTEN_FPS: f32 = 30.0;
+
+/// The built-in performer: `K` actors of different sizes, start places and headings
+/// performing the same kata one after another.
+pub struct Synthetic {
+    /// Each actor's performance and its start time in the pass.
+    acts: Vec<(Performance, f64)>,
+    sampler: Sampler,
+    total: f64,
+}
+
+impl Synthetic {
+    pub fn new(actors: usize, seed: u64, tempo: f64) -> anyhow::Result<Synthetic> {
+        anyhow::ensure!((1..=16).contains(&actors), "--actors {actors}: 1 to 16");
+        anyhow::ensure!(tempo.is_finite() && tempo > 0.0, "--tempo {tempo}: must be positive");
+        let mut acts = Vec::with_capacity(actors);
+        let mut t = 0.0;
+        for k in 0..actors {
+            let p = Performance::kata(&Actor::preset(k as u32), seed, tempo);
+            let d = p.duration();
+            acts.push((p, t));
+            t += d;
+        }
+        Ok(Synthetic { acts, sampler: Sampler::new(), total: t })
+    }
+
+    /// The performances, in order.
+    pub fn performances(&self) -> impl Iterator<Item = &Performance> {
+        self.acts.iter().map(|(p, _)| p)
+    }
+
+    /// Where actor `k`'s BVH goes for `--write-bvh FILE`: FILE itself for one actor,
+    /// `FILE-a<k>.bvh` beside it for several.
+    pub fn bvh_path(&self, file: &Path, k: usize) -> PathBuf {
+        if self.acts.len() == 1 {
+            return file.to_path_buf();
+        }
+        let stem = file.file_stem().and_then(|s| s.to_str()).unwrap_or("performance");
+        file.with_file_name(format!("{stem}-a{k}.bvh"))
+    }
+
+    /// Writes the BVH of every actor and, if asked, the ground truth referring to them.
+    pub fn write_outputs(&self, truth: Option<&Path>, bvh: Option<&Path>) -> anyhow::Result<()> {
+        let Some(bvh) = bvh else {
+            anyhow::ensure!(
+                truth.is_none(),
+                "--truth needs --write-bvh: the truth's frames are those of the written recordings"
+            );
+            return Ok(());
+        };
+        let mut rows_out = Vec::new();
+        for (k, (perf, _)) in self.acts.iter().enumerate() {
+            let path = self.bvh_path(bvh, k);
+            buyofu::mocap::bvh::write_file(&perf.clip(WRITTEN_FPS), &path)
+                .with_context(|| format!("writing {}", path.display()))?;
+            if let Some(t) = truth {
+                let rel = relative_to(&path, t.parent().unwrap_or(Path::new(".")));
+                write_truth(&perf.truth(WRITTEN_FPS), &rel, &mut rows_out)?;
+            }
+        }
+        if let Some(t) = truth {
+            std::fs::write(t, rows_out).with_context(|| format!("writing {}", t.display()))?;
+        }
+        Ok(())
+    }
+}
+
+/// `path` relative to `dir` when it lies inside it, else absolute.
+fn relative_to(path: &Path, dir: &Path) -> String {
+    let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let (p, d) = (abs(path), abs(dir));
+    p.strip_prefix(&d).map(|r| r.to_path_buf()).unwrap_or(p).display().to_string()
+}
+
+impl Source for Synthetic {
+    fn sensors(&self) -> usize {
+        15
+    }
+
+    fn duration(&self) -> f64 {
+        self.total
+    }
+
+    fn sample(&mut self, t: f64, out: &mut [Pose]) {
+        let i = self.acts.iter().rposition(|(_, start)| *start <= t).unwrap_or(0);
+        let (perf, start) = &self.acts[i];
+        let poses = self.sampler.sample(perf, t - start);
+        let n = out.len().min(15);
+        out[..n].copy_from_slice(&poses[..n]);
     }
 }

@@ -36,14 +36,7 @@ pub enum Axis {
 }
 
 impl Axis {
-    pub const ALL: [Axis; 6] = [
-        Axis::PosX,
-        Axis::NegX,
-        Axis::PosY,
-        Axis::NegY,
-        Axis::PosZ,
-        Axis::NegZ,
-    ];
+    pub const ALL: [Axis; 6] = [Axis::PosX, Axis::NegX, Axis::PosY, Axis::NegY, Axis::PosZ, Axis::NegZ];
 
     /// The unit vector of this axis.
     pub fn vec(self) -> Vec3 {
@@ -62,9 +55,7 @@ impl Axis {
         if !v.is_finite() || v.length_squared() == 0.0 {
             return None;
         }
-        Axis::ALL
-            .into_iter()
-            .max_by(|a, b| a.vec().dot(v).total_cmp(&b.vec().dot(v)))
+        Axis::ALL.into_iter().max_by(|a, b| a.vec().dot(v).total_cmp(&b.vec().dot(v)))
     }
 
     fn name(self) -> &'static str {
@@ -123,16 +114,10 @@ pub struct NotPerpendicular {
 
 impl Basis {
     /// Standard BVH and ASF/AMC (CMU): +y up, facing +z (the left side at +x).
-    pub const Y_UP: Basis = Basis {
-        up: Axis::PosY,
-        forward: Axis::PosZ,
-    };
+    pub const Y_UP: Basis = Basis { up: Axis::PosY, forward: Axis::PosZ };
     /// The z-up convention (Blender, 3ds Max, the suit's offsets): +z up, facing −y (the left
     /// side at +x).
-    pub const Z_UP: Basis = Basis {
-        up: Axis::PosZ,
-        forward: Axis::NegY,
-    };
+    pub const Z_UP: Basis = Basis { up: Axis::PosZ, forward: Axis::NegY };
 
     pub fn new(up: Axis, forward: Axis) -> Result<Basis, NotPerpendicular> {
         if up.vec().dot(forward.vec()) != 0.0 {
@@ -146,11 +131,7 @@ impl Basis {
     /// cannot be seen in the data (a performer may start facing anywhere), so it is a
     /// convention, the one of the common tools.
     pub fn conventional(up: Axis) -> Basis {
-        let forward = if up.vec().dot(Vec3::Z) == 0.0 {
-            Axis::PosZ
-        } else {
-            Axis::NegY
-        };
+        let forward = if up.vec().dot(Vec3::Z) == 0.0 { Axis::PosZ } else { Axis::NegY };
         Basis { up, forward }
     }
 
@@ -187,15 +168,9 @@ pub struct FileAxes {
 
 impl FileAxes {
     /// Standard BVH and ASF/AMC: y-up, facing +z, for both.
-    pub const STANDARD: FileAxes = FileAxes {
-        world: Basis::Y_UP,
-        skeleton: Basis::Y_UP,
-    };
+    pub const STANDARD: FileAxes = FileAxes { world: Basis::Y_UP, skeleton: Basis::Y_UP };
     /// The Hachaj inertial suit: y-up world (root y = hip height), z-up offsets facing −y.
-    pub const SUIT: FileAxes = FileAxes {
-        world: Basis::Y_UP,
-        skeleton: Basis::Z_UP,
-    };
+    pub const SUIT: FileAxes = FileAxes { world: Basis::Y_UP, skeleton: Basis::Z_UP };
 
     /// File world → tracker (`A`): applied to root translations and root offsets, and on the
     /// left of the root's rotation.
@@ -244,20 +219,13 @@ pub(crate) fn plain_name(name: &str) -> String {
 
 /// The first joint whose name contains "head" (DFS order puts the head before its end).
 pub(crate) fn head_joint(skeleton: &Skeleton) -> Option<usize> {
-    skeleton
-        .joints()
-        .iter()
-        .position(|j| plain_name(&j.name).contains("head"))
+    skeleton.joints().iter().position(|j| plain_name(&j.name).contains("head"))
 }
 
 /// Pairs (left, right) of joints whose names differ only by a side marker: `Left…`/`Right…`,
 /// `l…`/`r…` (CMU: `lfemur`/`rfemur`), `…_l`/`…_r`, `….L`/`….R`.
 pub(crate) fn side_pairs(skeleton: &Skeleton) -> Vec<(usize, usize)> {
-    let names: Vec<String> = skeleton
-        .joints()
-        .iter()
-        .map(|j| plain_name(&j.name))
-        .collect();
+    let names: Vec<String> = skeleton.joints().iter().map(|j| plain_name(&j.name)).collect();
     let find = |n: &str| names.iter().position(|m| m == n);
     let mut pairs = Vec::new();
     for (i, name) in names.iter().enumerate() {
@@ -282,10 +250,7 @@ pub(crate) fn side_pairs(skeleton: &Skeleton) -> Vec<(usize, usize)> {
 
 /// Sum of (left − right) positions over the side pairs: points to the body's left.
 fn leftward(pairs: &[(usize, usize)], poses: &[Pose]) -> Vec3 {
-    pairs
-        .iter()
-        .map(|&(l, r)| poses[l].pos - poses[r].pos)
-        .sum()
+    pairs.iter().map(|&(l, r)| poses[l].pos - poses[r].pos).sum()
 }
 
 /// Detects the basis of one pose set (rest pose or sampled frames): up from the root to the
@@ -320,10 +285,7 @@ pub(crate) fn detect(skeleton: &Skeleton, rest: &[Pose], frames: &[&[Pose]]) -> 
         })
         .map(Basis::conventional)
         .unwrap_or(Basis::conventional(skel.up));
-    FileAxes {
-        world,
-        skeleton: skel,
-    }
+    FileAxes { world, skeleton: skel }
 }
 
 /// Metres per file unit guessed from the rest pose's size: of metres, inches, centimetres
@@ -380,12 +342,7 @@ pub(crate) struct Conversion {
 impl Conversion {
     pub fn new(axes: FileAxes, scale: f32) -> Conversion {
         let skeleton = axes.skeleton_to_tracker();
-        Conversion {
-            world: axes.world_to_tracker(),
-            skeleton,
-            skeleton_inv: skeleton.inverse(),
-            scale,
-        }
+        Conversion { world: axes.world_to_tracker(), skeleton, skeleton_inv: skeleton.inverse(), scale }
     }
 
     /// A root translation or the root's offset (world axes).
@@ -474,11 +431,7 @@ mod tests {
     }
 
     fn j(name: &str, parent: Option<usize>, offset: Vec3) -> Joint {
-        Joint {
-            name: name.into(),
-            parent,
-            offset,
-        }
+        Joint { name: name.into(), parent, offset }
     }
 
     #[test]
@@ -520,15 +473,7 @@ mod tests {
 
     #[test]
     fn scale_is_guessed_from_size() {
-        let rest = |h: f32| {
-            vec![
-                Pose::IDENTITY,
-                Pose {
-                    pos: Vec3::new(0.0, h, 0.0),
-                    rot: Quat::IDENTITY,
-                },
-            ]
-        };
+        let rest = |h: f32| vec![Pose::IDENTITY, Pose { pos: Vec3::new(0.0, h, 0.0), rot: Quat::IDENTITY }];
         assert_eq!(detect_scale(&rest(1.75)), 1.0);
         assert_eq!(detect_scale(&rest(68.0)), INCH);
         assert_eq!(detect_scale(&rest(163.0)), CM);

@@ -20,11 +20,7 @@ pub enum MocapError {
     /// The text is malformed at `line` (1-based; for a file that ends too early, the line
     /// after its last one; 0 for an unusable [`ReadOptions`](super::ReadOptions) value).
     #[error("{file}:{line}: {kind}")]
-    Parse {
-        file: String,
-        line: usize,
-        kind: ParseError,
-    },
+    Parse { file: String, line: usize, kind: ParseError },
 }
 
 impl MocapError {
@@ -32,13 +28,7 @@ impl MocapError {
     /// absurd or missing): the caller can read again with an explicit `fps`
     /// ([`crate::mocap::ReadOptions::with_fps`]), as the Shorin-ryu clips need (100 fps).
     pub fn is_frame_time_unusable(&self) -> bool {
-        matches!(
-            self,
-            MocapError::Parse {
-                kind: ParseError::FrameTimeUnusable { .. },
-                ..
-            }
-        )
+        matches!(self, MocapError::Parse { kind: ParseError::FrameTimeUnusable { .. }, .. })
     }
 
     /// The line the error points at, if it is a parse error.
@@ -70,11 +60,7 @@ pub enum ParseError {
     /// A required section or keyword never appears.
     MissingSection { section: String },
     /// A line has too few or too many values.
-    ValueCount {
-        what: String,
-        expected: usize,
-        found: usize,
-    },
+    ValueCount { what: String, expected: usize, found: usize },
     /// The file ends before all the frames it announces.
     Truncated { expected: usize, found: usize },
     /// An AMC line names a bone the ASF does not define.
@@ -99,15 +85,12 @@ impl fmt::Display for ParseError {
                  Xrotation, Yrotation or Zrotation)"
             ),
             ParseError::MissingSection { section } => write!(f, "missing {section}"),
-            ParseError::ValueCount {
-                what,
-                expected,
-                found,
-            } => write!(f, "{what}: expected {expected} values, found {found}"),
-            ParseError::Truncated { expected, found } => write!(
-                f,
-                "file ends after {found} of the {expected} frames it announces (truncated?)"
-            ),
+            ParseError::ValueCount { what, expected, found } => {
+                write!(f, "{what}: expected {expected} values, found {found}")
+            }
+            ParseError::Truncated { expected, found } => {
+                write!(f, "file ends after {found} of the {expected} frames it announces (truncated?)")
+            }
             ParseError::UnknownBone { name } => {
                 write!(f, "bone '{name}' is not defined in the skeleton (ASF)")
             }
@@ -133,30 +116,15 @@ impl Source {
     }
 
     pub fn err(&self, line: usize, kind: ParseError) -> MocapError {
-        MocapError::Parse {
-            file: self.name.clone(),
-            line,
-            kind,
-        }
+        MocapError::Parse { file: self.name.clone(), line, kind }
     }
 
     pub fn expected(&self, line: usize, expected: &str, found: &str) -> MocapError {
-        self.err(
-            line,
-            ParseError::Expected {
-                expected: expected.to_string(),
-                found: found.to_string(),
-            },
-        )
+        self.err(line, ParseError::Expected { expected: expected.to_string(), found: found.to_string() })
     }
 
     pub fn invalid(&self, line: usize, reason: impl Into<String>) -> MocapError {
-        self.err(
-            line,
-            ParseError::Invalid {
-                reason: reason.into(),
-            },
-        )
+        self.err(line, ParseError::Invalid { reason: reason.into() })
     }
 
     /// A number token; NaN, infinities and values beyond `f32` are refused (they would
@@ -164,22 +132,14 @@ impl Source {
     pub fn number(&self, line: usize, token: &str) -> Result<f64, MocapError> {
         match token.parse::<f64>() {
             Ok(v) if v.abs() <= f32::MAX as f64 => Ok(v),
-            _ => Err(self.err(
-                line,
-                ParseError::BadNumber {
-                    token: token.to_string(),
-                },
-            )),
+            _ => Err(self.err(line, ParseError::BadNumber { token: token.to_string() })),
         }
     }
 }
 
 /// Reads a whole file as text, mapping failures to [`MocapError::Io`].
 pub(crate) fn read_text(path: &std::path::Path) -> Result<String, MocapError> {
-    std::fs::read_to_string(path).map_err(|source| MocapError::Io {
-        file: path.to_path_buf(),
-        source,
-    })
+    std::fs::read_to_string(path).map_err(|source| MocapError::Io { file: path.to_path_buf(), source })
 }
 
 /// A found-token description for messages: the token quoted, or "end of file".

@@ -20,10 +20,7 @@ struct Cached {
 }
 
 impl Cached {
-    const EMPTY: Cached = Cached {
-        frame: None,
-        poses: [Pose::IDENTITY; 15],
-    };
+    const EMPTY: Cached = Cached { frame: None, poses: [Pose::IDENTITY; 15] };
 }
 
 /// Plays a clip's site poses at arbitrary times.
@@ -40,19 +37,10 @@ impl SitePlayer {
     /// A player of `clip` with `rig`; fails when the rig was built for another skeleton.
     pub fn new(clip: Arc<Clip>, rig: SiteRig) -> Result<SitePlayer, RigError> {
         if rig.joint_count() != clip.skeleton.len() {
-            return Err(RigError::Mismatch {
-                rig: rig.joint_count(),
-                clip: clip.skeleton.len(),
-            });
+            return Err(RigError::Mismatch { rig: rig.joint_count(), clip: clip.skeleton.len() });
         }
         let scratch = rig.scratch();
-        Ok(SitePlayer {
-            clip,
-            rig,
-            scratch,
-            a: Cached::EMPTY,
-            b: Cached::EMPTY,
-        })
+        Ok(SitePlayer { clip, rig, scratch, a: Cached::EMPTY, b: Cached::EMPTY })
     }
 
     /// A player with the rig [`SiteRig::detect`] finds for the clip's skeleton.
@@ -98,11 +86,7 @@ impl SitePlayer {
             return;
         }
         let f = t * self.clip.fps as f64;
-        let f = if f.is_nan() {
-            0.0
-        } else {
-            f.clamp(0.0, (frames - 1) as f64)
-        };
+        let f = if f.is_nan() { 0.0 } else { f.clamp(0.0, (frames - 1) as f64) };
         let k = (f.floor() as usize).min(frames - 1);
         let w = (f - k as f64) as f32;
         self.load(k, frames);
@@ -110,14 +94,8 @@ impl SitePlayer {
             *out = self.a.poses;
             return;
         }
-        for (o, (p, q)) in out
-            .iter_mut()
-            .zip(self.a.poses.iter().zip(self.b.poses.iter()))
-        {
-            *o = Pose {
-                pos: p.pos.lerp(q.pos, w),
-                rot: p.rot.slerp(q.rot, w).normalize(),
-            };
+        for (o, (p, q)) in out.iter_mut().zip(self.a.poses.iter().zip(self.b.poses.iter())) {
+            *o = Pose { pos: p.pos.lerp(q.pos, w), rot: p.rot.slerp(q.rot, w).normalize() };
         }
     }
 
@@ -144,15 +122,13 @@ impl SitePlayer {
         }
         let next = k + 1;
         if next < frames && self.b.frame != Some(next) {
-            self.rig
-                .poses(&self.clip, next, &mut self.scratch, &mut self.b.poses);
+            self.rig.poses(&self.clip, next, &mut self.scratch, &mut self.b.poses);
             self.b.frame = Some(next);
         }
     }
 
     fn compute_a(&mut self, k: usize) {
-        self.rig
-            .poses(&self.clip, k, &mut self.scratch, &mut self.a.poses);
+        self.rig.poses(&self.clip, k, &mut self.scratch, &mut self.a.poses);
         self.a.frame = Some(k);
     }
 }
@@ -176,9 +152,7 @@ mod tests {
         Arc::new(Clip {
             skeleton,
             fps: 10.0,
-            root: (0..3)
-                .map(|k| Vec3::new(0.1 * k as f32, 0.0, 0.0))
-                .collect(),
+            root: (0..3).map(|k| Vec3::new(0.1 * k as f32, 0.0, 0.0)).collect(),
             local,
         })
     }
@@ -210,14 +184,8 @@ mod tests {
         let mut out = [Pose::IDENTITY; 15];
         p.sample(0.125, &mut out);
         let w = waist(&out);
-        assert!(
-            (w.pos - Vec3::new(0.125, 0.0, -1.0)).length() < 1e-6,
-            "{}",
-            w.pos
-        );
-        assert!(w
-            .rot
-            .abs_diff_eq(Quat::from_rotation_z(37.5f32.to_radians()), 1e-5));
+        assert!((w.pos - Vec3::new(0.125, 0.0, -1.0)).length() < 1e-6, "{}", w.pos);
+        assert!(w.rot.abs_diff_eq(Quat::from_rotation_z(37.5f32.to_radians()), 1e-5));
     }
 
     #[test]
@@ -227,11 +195,7 @@ mod tests {
         let mut out = [Pose::IDENTITY; 15];
         p.sample(0.05, &mut out);
         let half = Quat::from_rotation_z(std::f32::consts::PI);
-        assert!(
-            waist(&out).rot.dot(half).abs() > 1.0 - 1e-6,
-            "{}",
-            waist(&out).rot
-        );
+        assert!(waist(&out).rot.dot(half).abs() > 1.0 - 1e-6, "{}", waist(&out).rot);
     }
 
     #[test]
@@ -259,9 +223,7 @@ mod tests {
         let mut player = SitePlayer::detect(c.clone()).expect("player");
         for t in [0.01, 0.19, 0.11, 0.02, 0.15, 0.15, 0.0, 0.2, 0.07] {
             player.sample(t, &mut out);
-            SitePlayer::detect(c.clone())
-                .expect("player")
-                .sample(t, &mut fresh_out);
+            SitePlayer::detect(c.clone()).expect("player").sample(t, &mut fresh_out);
             assert_eq!(out, fresh_out, "t = {t}");
         }
     }
@@ -274,9 +236,6 @@ mod tests {
         let mut joints = other.skeleton.joints().to_vec();
         joints.pop();
         other.skeleton = crate::mocap::Skeleton::new(joints).expect("skeleton");
-        assert!(matches!(
-            SitePlayer::new(Arc::new(other), rig),
-            Err(RigError::Mismatch { .. })
-        ));
+        assert!(matches!(SitePlayer::new(Arc::new(other), rig), Err(RigError::Mismatch { .. })));
     }
 }

@@ -70,15 +70,8 @@ pub enum RigError {
         /// One entry per site: the site and the joint names that would do.
         missing: Vec<String>,
     },
-    #[error(
-        "{profile} site profile: {site} runs from joint '{from}' to '{to}', which is not below it"
-    )]
-    NotAChain {
-        profile: Profile,
-        site: Site,
-        from: String,
-        to: String,
-    },
+    #[error("{profile} site profile: {site} runs from joint '{from}' to '{to}', which is not below it")]
+    NotAChain { profile: Profile, site: Site, from: String, to: String },
     #[error("the rig was built for a skeleton of {rig} joints, the clip has {clip}")]
     Mismatch { rig: usize, clip: usize },
 }
@@ -107,13 +100,7 @@ struct Row {
 }
 
 const fn row(site: Site, from: &'static [&'static str], end: End, t: f32) -> Row {
-    Row {
-        site,
-        from,
-        orient: None,
-        end,
-        t,
-    }
+    Row { site, from, orient: None, end, t }
 }
 
 const MID: f32 = 0.5;
@@ -122,12 +109,7 @@ const CMU: [Row; 15] = [
     row(Site::Head, &["head"], End::FirstChild, MID),
     row(Site::Chest, &["thorax"], End::TowardHead, MID),
     row(Site::Waist, &["root"], End::Joint, 0.0),
-    row(
-        Site::RightUpperArm,
-        &["rhumerus"],
-        End::Site(Site::RightForearm),
-        MID,
-    ),
+    row(Site::RightUpperArm, &["rhumerus"], End::Site(Site::RightForearm), MID),
     Row {
         site: Site::RightForearm,
         from: &["rradius"],
@@ -136,12 +118,7 @@ const CMU: [Row; 15] = [
         t: MID,
     },
     row(Site::RightHand, &["rhand"], End::Joint, 0.0),
-    row(
-        Site::LeftUpperArm,
-        &["lhumerus"],
-        End::Site(Site::LeftForearm),
-        MID,
-    ),
+    row(Site::LeftUpperArm, &["lhumerus"], End::Site(Site::LeftForearm), MID),
     Row {
         site: Site::LeftForearm,
         from: &["lradius"],
@@ -150,18 +127,8 @@ const CMU: [Row; 15] = [
         t: MID,
     },
     row(Site::LeftHand, &["lhand"], End::Joint, 0.0),
-    row(
-        Site::RightThigh,
-        &["rfemur"],
-        End::Site(Site::RightShin),
-        MID,
-    ),
-    row(
-        Site::RightShin,
-        &["rtibia"],
-        End::Site(Site::RightFoot),
-        MID,
-    ),
+    row(Site::RightThigh, &["rfemur"], End::Site(Site::RightShin), MID),
+    row(Site::RightShin, &["rtibia"], End::Site(Site::RightFoot), MID),
     row(Site::RightFoot, &["rfoot"], End::Joint, 0.0),
     row(Site::LeftThigh, &["lfemur"], End::Site(Site::LeftShin), MID),
     row(Site::LeftShin, &["ltibia"], End::Site(Site::LeftFoot), MID),
@@ -172,125 +139,35 @@ const SUIT: [Row; 15] = [
     row(Site::Head, &["head"], End::FirstChild, MID),
     row(Site::Chest, &["chest"], End::TowardHead, MID),
     row(Site::Waist, &["hips"], End::Joint, 0.0),
-    row(
-        Site::RightUpperArm,
-        &["rightarm"],
-        End::Site(Site::RightForearm),
-        MID,
-    ),
-    row(
-        Site::RightForearm,
-        &["rightforearm"],
-        End::Site(Site::RightHand),
-        MID,
-    ),
+    row(Site::RightUpperArm, &["rightarm"], End::Site(Site::RightForearm), MID),
+    row(Site::RightForearm, &["rightforearm"], End::Site(Site::RightHand), MID),
     row(Site::RightHand, &["righthand"], End::Joint, 0.0),
-    row(
-        Site::LeftUpperArm,
-        &["leftarm"],
-        End::Site(Site::LeftForearm),
-        MID,
-    ),
-    row(
-        Site::LeftForearm,
-        &["leftforearm"],
-        End::Site(Site::LeftHand),
-        MID,
-    ),
+    row(Site::LeftUpperArm, &["leftarm"], End::Site(Site::LeftForearm), MID),
+    row(Site::LeftForearm, &["leftforearm"], End::Site(Site::LeftHand), MID),
     row(Site::LeftHand, &["lefthand"], End::Joint, 0.0),
-    row(
-        Site::RightThigh,
-        &["rightthigh"],
-        End::Site(Site::RightShin),
-        MID,
-    ),
-    row(
-        Site::RightShin,
-        &["rightleg"],
-        End::Site(Site::RightFoot),
-        MID,
-    ),
+    row(Site::RightThigh, &["rightthigh"], End::Site(Site::RightShin), MID),
+    row(Site::RightShin, &["rightleg"], End::Site(Site::RightFoot), MID),
     row(Site::RightFoot, &["rightfoot"], End::Joint, 0.0),
-    row(
-        Site::LeftThigh,
-        &["leftthigh"],
-        End::Site(Site::LeftShin),
-        MID,
-    ),
+    row(Site::LeftThigh, &["leftthigh"], End::Site(Site::LeftShin), MID),
     row(Site::LeftShin, &["leftleg"], End::Site(Site::LeftFoot), MID),
     row(Site::LeftFoot, &["leftfoot"], End::Joint, 0.0),
 ];
 
 const NAMED: [Row; 15] = [
     row(Site::Head, &["head"], End::FirstChild, MID),
-    row(
-        Site::Chest,
-        &["upperchest", "chest", "spine2", "spine1", "spine"],
-        End::TowardHead,
-        MID,
-    ),
+    row(Site::Chest, &["upperchest", "chest", "spine2", "spine1", "spine"], End::TowardHead, MID),
     row(Site::Waist, &["hips", "pelvis", "root"], End::Joint, 0.0),
-    row(
-        Site::RightUpperArm,
-        &["rightupperarm", "rightarm", "rightshoulder"],
-        End::Site(Site::RightForearm),
-        MID,
-    ),
-    row(
-        Site::RightForearm,
-        &["rightforearm", "rightlowerarm", "rightelbow"],
-        End::Site(Site::RightHand),
-        MID,
-    ),
-    row(
-        Site::RightHand,
-        &["righthand", "rightwrist"],
-        End::Joint,
-        0.0,
-    ),
-    row(
-        Site::LeftUpperArm,
-        &["leftupperarm", "leftarm", "leftshoulder"],
-        End::Site(Site::LeftForearm),
-        MID,
-    ),
-    row(
-        Site::LeftForearm,
-        &["leftforearm", "leftlowerarm", "leftelbow"],
-        End::Site(Site::LeftHand),
-        MID,
-    ),
+    row(Site::RightUpperArm, &["rightupperarm", "rightarm", "rightshoulder"], End::Site(Site::RightForearm), MID),
+    row(Site::RightForearm, &["rightforearm", "rightlowerarm", "rightelbow"], End::Site(Site::RightHand), MID),
+    row(Site::RightHand, &["righthand", "rightwrist"], End::Joint, 0.0),
+    row(Site::LeftUpperArm, &["leftupperarm", "leftarm", "leftshoulder"], End::Site(Site::LeftForearm), MID),
+    row(Site::LeftForearm, &["leftforearm", "leftlowerarm", "leftelbow"], End::Site(Site::LeftHand), MID),
     row(Site::LeftHand, &["lefthand", "leftwrist"], End::Joint, 0.0),
-    row(
-        Site::RightThigh,
-        &["rightupleg", "rightthigh", "rightupperleg", "righthip"],
-        End::Site(Site::RightShin),
-        MID,
-    ),
-    row(
-        Site::RightShin,
-        &["rightleg", "rightshin", "rightlowerleg", "rightknee"],
-        End::Site(Site::RightFoot),
-        MID,
-    ),
-    row(
-        Site::RightFoot,
-        &["rightfoot", "rightankle"],
-        End::Joint,
-        0.0,
-    ),
-    row(
-        Site::LeftThigh,
-        &["leftupleg", "leftthigh", "leftupperleg", "lefthip"],
-        End::Site(Site::LeftShin),
-        MID,
-    ),
-    row(
-        Site::LeftShin,
-        &["leftleg", "leftshin", "leftlowerleg", "leftknee"],
-        End::Site(Site::LeftFoot),
-        MID,
-    ),
+    row(Site::RightThigh, &["rightupleg", "rightthigh", "rightupperleg", "righthip"], End::Site(Site::RightShin), MID),
+    row(Site::RightShin, &["rightleg", "rightshin", "rightlowerleg", "rightknee"], End::Site(Site::RightFoot), MID),
+    row(Site::RightFoot, &["rightfoot", "rightankle"], End::Joint, 0.0),
+    row(Site::LeftThigh, &["leftupleg", "leftthigh", "leftupperleg", "lefthip"], End::Site(Site::LeftShin), MID),
+    row(Site::LeftShin, &["leftleg", "leftshin", "leftlowerleg", "leftknee"], End::Site(Site::LeftFoot), MID),
     row(Site::LeftFoot, &["leftfoot", "leftankle"], End::Joint, 0.0),
 ];
 
@@ -362,11 +239,7 @@ impl SiteRig {
     /// Panics if `clip` is not of the rig's skeleton size, `scratch` is of another length or
     /// `frame` is out of range (programming errors, not input).
     pub fn poses(&self, clip: &Clip, frame: usize, scratch: &mut [Pose], out: &mut [Pose; 15]) {
-        assert_eq!(
-            clip.skeleton.len(),
-            self.joints,
-            "rig and clip skeletons differ"
-        );
+        assert_eq!(clip.skeleton.len(), self.joints, "rig and clip skeletons differ");
         clip.forward(frame, scratch);
         self.poses_from_joints(scratch, out);
     }
@@ -375,21 +248,14 @@ impl SiteRig {
     pub fn poses_from_joints(&self, joints: &[Pose], out: &mut [Pose; 15]) {
         assert_eq!(joints.len(), self.joints, "one joint pose per joint");
         for (o, s) in out.iter_mut().zip(self.specs.iter()) {
-            *o = Pose {
-                pos: joints[s.from].pos.lerp(joints[s.to].pos, s.t),
-                rot: joints[s.orient].rot,
-            };
+            *o = Pose { pos: joints[s.from].pos.lerp(joints[s.to].pos, s.t), rot: joints[s.orient].rot };
         }
     }
 }
 
 /// The first joint whose plain name is one of `names` (in the order of `names`).
 fn find(skeleton: &Skeleton, names: &[&str]) -> Option<usize> {
-    let plain: Vec<String> = skeleton
-        .joints()
-        .iter()
-        .map(|j| plain_name(&j.name))
-        .collect();
+    let plain: Vec<String> = skeleton.joints().iter().map(|j| plain_name(&j.name)).collect();
     names.iter().find_map(|n| plain.iter().position(|p| p == n))
 }
 
@@ -415,12 +281,7 @@ fn build(profile: Profile, rows: &[Row; 15], skeleton: &Skeleton) -> Result<Site
     }
     let at = |site: Site| from[site.default_index()].unwrap_or(0);
     let head = at(Site::Head);
-    let mut specs = [SiteSpec {
-        orient: 0,
-        from: 0,
-        to: 0,
-        t: 0.0,
-    }; 15];
+    let mut specs = [SiteSpec { orient: 0, from: 0, to: 0, t: 0.0 }; 15];
     for (k, r) in rows.iter().enumerate() {
         let a = from[k].unwrap_or(0);
         let to = match r.end {
@@ -431,25 +292,11 @@ fn build(profile: Profile, rows: &[Row; 15], skeleton: &Skeleton) -> Result<Site
         };
         if !skeleton.is_ancestor(a, to) {
             let name = |i: usize| skeleton.joints()[i].name.clone();
-            return Err(RigError::NotAChain {
-                profile,
-                site: r.site,
-                from: name(a),
-                to: name(to),
-            });
+            return Err(RigError::NotAChain { profile, site: r.site, from: name(a), to: name(to) });
         }
-        specs[k] = SiteSpec {
-            orient: orient[k].unwrap_or(a),
-            from: a,
-            to,
-            t: r.t,
-        };
+        specs[k] = SiteSpec { orient: orient[k].unwrap_or(a), from: a, to, t: r.t };
     }
-    Ok(SiteRig {
-        profile,
-        specs,
-        joints: skeleton.len(),
-    })
+    Ok(SiteRig { profile, specs, joints: skeleton.len() })
 }
 
 #[cfg(test)]
@@ -463,11 +310,7 @@ pub(crate) mod tests {
         let mut joints: Vec<Joint> = Vec::new();
         for (name, parent, offset) in rows {
             let parent = joints.iter().position(|j| j.name == *parent);
-            joints.push(Joint {
-                name: name.to_string(),
-                parent,
-                offset: Vec3::from_array(*offset),
-            });
+            joints.push(Joint { name: name.to_string(), parent, offset: Vec3::from_array(*offset) });
         }
         Skeleton::new(joints).expect("valid skeleton")
     }
@@ -482,70 +325,22 @@ pub(crate) mod tests {
             ("mixamorig:Neck", "mixamorig:Spine2", [0.0, 0.0, -0.2]),
             ("mixamorig:Head", "mixamorig:Neck", [0.0, 0.0, -0.1]),
             ("mixamorig:HeadTop_End", "mixamorig:Head", [0.0, 0.0, -0.2]),
-            (
-                "mixamorig:RightShoulder",
-                "mixamorig:Spine2",
-                [0.0, 0.05, -0.15],
-            ),
-            (
-                "mixamorig:RightArm",
-                "mixamorig:RightShoulder",
-                [0.0, 0.15, 0.0],
-            ),
-            (
-                "mixamorig:RightForeArm",
-                "mixamorig:RightArm",
-                [0.0, 0.3, 0.0],
-            ),
-            (
-                "mixamorig:RightHand",
-                "mixamorig:RightForeArm",
-                [0.0, 0.25, 0.0],
-            ),
-            (
-                "mixamorig:LeftShoulder",
-                "mixamorig:Spine2",
-                [0.0, -0.05, -0.15],
-            ),
-            (
-                "mixamorig:LeftArm",
-                "mixamorig:LeftShoulder",
-                [0.0, -0.15, 0.0],
-            ),
-            (
-                "mixamorig:LeftForeArm",
-                "mixamorig:LeftArm",
-                [0.0, -0.3, 0.0],
-            ),
-            (
-                "mixamorig:LeftHand",
-                "mixamorig:LeftForeArm",
-                [0.0, -0.25, 0.0],
-            ),
+            ("mixamorig:RightShoulder", "mixamorig:Spine2", [0.0, 0.05, -0.15]),
+            ("mixamorig:RightArm", "mixamorig:RightShoulder", [0.0, 0.15, 0.0]),
+            ("mixamorig:RightForeArm", "mixamorig:RightArm", [0.0, 0.3, 0.0]),
+            ("mixamorig:RightHand", "mixamorig:RightForeArm", [0.0, 0.25, 0.0]),
+            ("mixamorig:LeftShoulder", "mixamorig:Spine2", [0.0, -0.05, -0.15]),
+            ("mixamorig:LeftArm", "mixamorig:LeftShoulder", [0.0, -0.15, 0.0]),
+            ("mixamorig:LeftForeArm", "mixamorig:LeftArm", [0.0, -0.3, 0.0]),
+            ("mixamorig:LeftHand", "mixamorig:LeftForeArm", [0.0, -0.25, 0.0]),
             ("mixamorig:RightUpLeg", "mixamorig:Hips", [0.0, 0.1, 0.0]),
-            (
-                "mixamorig:RightLeg",
-                "mixamorig:RightUpLeg",
-                [0.0, 0.0, 0.45],
-            ),
-            (
-                "mixamorig:RightFoot",
-                "mixamorig:RightLeg",
-                [0.0, 0.0, 0.45],
-            ),
-            (
-                "mixamorig:RightToeBase",
-                "mixamorig:RightFoot",
-                [0.15, 0.0, 0.05],
-            ),
+            ("mixamorig:RightLeg", "mixamorig:RightUpLeg", [0.0, 0.0, 0.45]),
+            ("mixamorig:RightFoot", "mixamorig:RightLeg", [0.0, 0.0, 0.45]),
+            ("mixamorig:RightToeBase", "mixamorig:RightFoot", [0.15, 0.0, 0.05]),
             ("mixamorig:LeftUpLeg", "mixamorig:Hips", [0.0, -0.1, 0.0]),
             ("mixamorig:LeftLeg", "mixamorig:LeftUpLeg", [0.0, 0.0, 0.45]),
             ("mixamorig:LeftFoot", "mixamorig:LeftLeg", [0.0, 0.0, 0.45]),
-            (
-                "mixamorig:LeftToeBase",
-                "mixamorig:LeftFoot",
-                [0.15, 0.0, 0.05],
-            ),
+            ("mixamorig:LeftToeBase", "mixamorig:LeftFoot", [0.15, 0.0, 0.05]),
         ])
     }
 
@@ -565,15 +360,9 @@ pub(crate) mod tests {
         assert_eq!(rig.profile(), Profile::Named);
         let name = |i: usize| s.joints()[i].name.as_str();
         let arm = rig.spec(Site::RightUpperArm);
-        assert_eq!(
-            (name(arm.from), name(arm.to)),
-            ("mixamorig:RightArm", "mixamorig:RightForeArm")
-        );
+        assert_eq!((name(arm.from), name(arm.to)), ("mixamorig:RightArm", "mixamorig:RightForeArm"));
         let chest = rig.spec(Site::Chest);
-        assert_eq!(
-            (name(chest.from), name(chest.to)),
-            ("mixamorig:Spine2", "mixamorig:Neck")
-        );
+        assert_eq!((name(chest.from), name(chest.to)), ("mixamorig:Spine2", "mixamorig:Neck"));
         let head = rig.spec(Site::Head);
         assert_eq!(name(head.to), "mixamorig:HeadTop_End");
     }
@@ -613,20 +402,12 @@ pub(crate) mod tests {
         let mut out = [Pose::IDENTITY; 15];
         rig.poses_from_joints(&joints, &mut out);
         for site in [Site::RightUpperArm, Site::RightForearm, Site::RightHand] {
-            assert!(
-                out[site.default_index()].rot.abs_diff_eq(turn, 1e-6),
-                "{site}"
-            );
+            assert!(out[site.default_index()].rot.abs_diff_eq(turn, 1e-6), "{site}");
         }
-        assert!(out[Site::LeftHand.default_index()]
-            .rot
-            .abs_diff_eq(Quat::IDENTITY, 1e-6));
+        assert!(out[Site::LeftHand.default_index()].rot.abs_diff_eq(Quat::IDENTITY, 1e-6));
         // The arm turned from +Y to +Z (down): the hand hangs 0.55 m below the shoulder.
         let hand = out[Site::RightHand.default_index()].pos;
-        assert!(
-            (hand - Vec3::new(0.0, 0.2, -1.45 + 0.55)).length() < 1e-5,
-            "{hand}"
-        );
+        assert!((hand - Vec3::new(0.0, 0.2, -1.45 + 0.55)).length() < 1e-5, "{hand}");
     }
 
     #[test]
@@ -639,28 +420,14 @@ pub(crate) mod tests {
         ]);
         let e = SiteRig::detect(&s).unwrap_err();
         let msg = e.to_string();
-        assert!(
-            msg.starts_with("skeleton does not fit the mixamo-like site profile: missing "),
-            "{msg}"
-        );
-        assert!(
-            msg.contains("right_forearm (one of rightforearm, rightlowerarm, rightelbow)"),
-            "{msg}"
-        );
-        assert!(
-            msg.contains("left_foot (one of leftfoot, leftankle)"),
-            "{msg}"
-        );
+        assert!(msg.starts_with("skeleton does not fit the mixamo-like site profile: missing "), "{msg}");
+        assert!(msg.contains("right_forearm (one of rightforearm, rightlowerarm, rightelbow)"), "{msg}");
+        assert!(msg.contains("left_foot (one of leftfoot, leftankle)"), "{msg}");
         assert!(!msg.contains("right_upper_arm"), "{msg}");
         assert!(!msg.contains("chest"), "{msg}");
-        let RigError::Missing { missing, .. } = e else {
-            panic!("{e}")
-        };
+        let RigError::Missing { missing, .. } = e else { panic!("{e}") };
         assert_eq!(missing.len(), 11, "{missing:?}");
-        assert!(SiteRig::cmu_asf(&s)
-            .unwrap_err()
-            .to_string()
-            .contains("CMU ASF"));
+        assert!(SiteRig::cmu_asf(&s).unwrap_err().to_string().contains("CMU ASF"));
     }
 
     #[test]
@@ -688,16 +455,7 @@ pub(crate) mod tests {
             rows.push((n, p, [0.0, 0.0, -0.1]));
         }
         let e = SiteRig::named(&skeleton(&rows)).unwrap_err();
-        assert!(
-            matches!(
-                e,
-                RigError::NotAChain {
-                    site: Site::RightUpperArm,
-                    ..
-                }
-            ),
-            "{e}"
-        );
+        assert!(matches!(e, RigError::NotAChain { site: Site::RightUpperArm, .. }), "{e}");
     }
 
     #[test]
@@ -731,10 +489,7 @@ pub(crate) mod tests {
         assert_eq!(rig.profile(), Profile::CmuAsf);
         let forearm = rig.spec(Site::RightForearm);
         let name = |i: usize| s.joints()[i].name.as_str();
-        assert_eq!(
-            (name(forearm.from), name(forearm.to), name(forearm.orient)),
-            ("rradius", "rhand", "rwrist")
-        );
+        assert_eq!((name(forearm.from), name(forearm.to), name(forearm.orient)), ("rradius", "rhand", "rwrist"));
         assert_eq!(name(rig.spec(Site::Chest).to), "lowerneck");
 
         let suit: Vec<(&str, &str, [f32; 3])> = [
@@ -766,10 +521,7 @@ pub(crate) mod tests {
         let s = skeleton(&suit);
         let rig = SiteRig::detect(&s).expect("suit");
         assert_eq!(rig.profile(), Profile::SuitBvh);
-        assert_eq!(
-            s.joints()[rig.spec(Site::RightUpperArm).from].name,
-            "RightArm"
-        );
+        assert_eq!(s.joints()[rig.spec(Site::RightUpperArm).from].name, "RightArm");
         assert_eq!(s.joints()[rig.spec(Site::Head).to].name, "Head_end");
     }
 }

@@ -62,18 +62,12 @@ impl Skeleton {
 
     /// Index of the joint called `name` (case-insensitive).
     pub fn find(&self, name: &str) -> Option<usize> {
-        self.joints
-            .iter()
-            .position(|j| j.name.eq_ignore_ascii_case(name))
+        self.joints.iter().position(|j| j.name.eq_ignore_ascii_case(name))
     }
 
     /// Indices of the children of joint `i`.
     pub fn children(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
-        self.joints
-            .iter()
-            .enumerate()
-            .filter(move |(_, j)| j.parent == Some(i))
-            .map(|(k, _)| k)
+        self.joints.iter().enumerate().filter(move |(_, j)| j.parent == Some(i)).map(|(k, _)| k)
     }
 
     /// The parent of joint `i` (None for the root or an index out of range).
@@ -112,14 +106,8 @@ impl Skeleton {
         debug_assert_eq!(out.len(), self.joints.len());
         for (i, j) in self.joints.iter().enumerate() {
             out[i] = match j.parent {
-                None => Pose {
-                    pos: j.offset,
-                    rot: Quat::IDENTITY,
-                },
-                Some(p) => Pose {
-                    pos: out[p].pos + j.offset,
-                    rot: Quat::IDENTITY,
-                },
+                None => Pose { pos: j.offset, rot: Quat::IDENTITY },
+                Some(p) => Pose { pos: out[p].pos + j.offset, rot: Quat::IDENTITY },
             };
         }
     }
@@ -131,16 +119,10 @@ impl Skeleton {
         debug_assert_eq!(out.len(), self.joints.len());
         for (i, j) in self.joints.iter().enumerate() {
             out[i] = match j.parent {
-                None => Pose {
-                    pos: root + j.offset,
-                    rot: local[i],
-                },
+                None => Pose { pos: root + j.offset, rot: local[i] },
                 Some(p) => {
                     let parent = out[p];
-                    Pose {
-                        pos: parent.pos + parent.rot * j.offset,
-                        rot: (parent.rot * local[i]).normalize(),
-                    }
+                    Pose { pos: parent.pos + parent.rot * j.offset, rot: (parent.rot * local[i]).normalize() }
                 }
             };
         }
@@ -187,21 +169,9 @@ mod tests {
 
     fn arm() -> Skeleton {
         Skeleton::new(vec![
-            Joint {
-                name: "root".into(),
-                parent: None,
-                offset: Vec3::ZERO,
-            },
-            Joint {
-                name: "shoulder".into(),
-                parent: Some(0),
-                offset: Vec3::new(0.0, 0.2, 0.0),
-            },
-            Joint {
-                name: "elbow".into(),
-                parent: Some(1),
-                offset: Vec3::new(0.3, 0.0, 0.0),
-            },
+            Joint { name: "root".into(), parent: None, offset: Vec3::ZERO },
+            Joint { name: "shoulder".into(), parent: Some(0), offset: Vec3::new(0.0, 0.2, 0.0) },
+            Joint { name: "elbow".into(), parent: Some(1), offset: Vec3::new(0.3, 0.0, 0.0) },
         ])
         .unwrap()
     }
@@ -211,11 +181,7 @@ mod tests {
         let s = arm();
         let turn = Quat::from_rotation_z(std::f32::consts::FRAC_PI_2);
         let mut out = [Pose::IDENTITY; 3];
-        s.forward(
-            Vec3::new(1.0, 0.0, 0.0),
-            &[Quat::IDENTITY, turn, Quat::IDENTITY],
-            &mut out,
-        );
+        s.forward(Vec3::new(1.0, 0.0, 0.0), &[Quat::IDENTITY, turn, Quat::IDENTITY], &mut out);
         assert!((out[1].pos - Vec3::new(1.0, 0.2, 0.0)).length() < 1e-6);
         // The shoulder's turn carries the elbow's offset from +X to +Y.
         assert!((out[2].pos - Vec3::new(1.0, 0.5, 0.0)).length() < 1e-6);
@@ -224,21 +190,9 @@ mod tests {
     #[test]
     fn order_is_checked() {
         let bad = vec![
-            Joint {
-                name: "root".into(),
-                parent: None,
-                offset: Vec3::ZERO,
-            },
-            Joint {
-                name: "a".into(),
-                parent: Some(2),
-                offset: Vec3::ZERO,
-            },
-            Joint {
-                name: "b".into(),
-                parent: Some(0),
-                offset: Vec3::ZERO,
-            },
+            Joint { name: "root".into(), parent: None, offset: Vec3::ZERO },
+            Joint { name: "a".into(), parent: Some(2), offset: Vec3::ZERO },
+            Joint { name: "b".into(), parent: Some(0), offset: Vec3::ZERO },
         ];
         assert_eq!(Skeleton::new(bad), Err(SkeletonError::Order(1, "a".into())));
     }

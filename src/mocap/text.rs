@@ -17,11 +17,7 @@ impl<'a> Cursor<'a> {
     pub fn new(text: &'a str) -> Cursor<'a> {
         // A UTF-8 byte order mark is not part of the first keyword.
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-        Cursor {
-            text,
-            pos: 0,
-            line: 1,
-        }
+        Cursor { text, pos: 0, line: 1 }
     }
 
     fn skip_blanks(&mut self) {

@@ -90,7 +90,9 @@ impl Port {
             let want = (n - out.len()).min(buf.len());
             match tokio::time::timeout_at(deadline, self.read_some(&mut buf[..want])).await {
                 Ok(r) => out.extend_from_slice(&buf[..r?]),
-                Err(_) => return Err(TrackerError::Timeout { what: format!("{what} ({} of {n} bytes)", out.len()), timeout }),
+                Err(_) => {
+                    return Err(TrackerError::Timeout { what: format!("{what} ({} of {n} bytes)", out.len()), timeout })
+                }
             }
         }
         Ok(out)
@@ -98,7 +100,13 @@ impl Port {
 
     /// Reads until `delim` has been received (included in the result), at most `max` bytes,
     /// within `timeout`. Bytes after the delimiter stay for the next read.
-    pub async fn read_until(&mut self, delim: &[u8], max: usize, timeout: Duration, what: &str) -> Result<Vec<u8>, TrackerError> {
+    pub async fn read_until(
+        &mut self,
+        delim: &[u8],
+        max: usize,
+        timeout: Duration,
+        what: &str,
+    ) -> Result<Vec<u8>, TrackerError> {
         let mut out = Vec::new();
         let deadline = tokio::time::Instant::now() + timeout;
         let mut buf = [0u8; 256];
@@ -109,7 +117,10 @@ impl Port {
                 return Ok(out);
             }
             if out.len() >= max {
-                return Err(TrackerError::BadReply { what: what.into(), detail: format!("no terminator in {max} bytes") });
+                return Err(TrackerError::BadReply {
+                    what: what.into(),
+                    detail: format!("no terminator in {max} bytes"),
+                });
             }
             match tokio::time::timeout_at(deadline, self.read_some(&mut buf)).await {
                 Ok(r) => out.extend_from_slice(&buf[..r?]),

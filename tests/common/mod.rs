@@ -25,7 +25,8 @@ impl Analytic {
             0.40 * (0.5 * t + 2.0 * f).cos(),
             -1.0 + 0.6 * (0.3 * t + 0.5 * f).sin(),
         );
-        let rot = quat_from_euler(1.5 * (0.4 * t + f).sin(), 0.6 * (0.3 * t + 0.2 * f).cos(), 1.2 * (0.2 * t - f).sin());
+        let rot =
+            quat_from_euler(1.5 * (0.4 * t + f).sin(), 0.6 * (0.3 * t + 0.2 * f).cos(), 1.2 * (0.2 * t - f).sin());
         Pose { pos, rot }
     }
 }
@@ -77,7 +78,10 @@ pub fn start_link(rt: &tokio::runtime::Runtime, cfg: LinkConfig) -> (LinkHandle,
 
 /// Angle between two rotations in radians (sign-independent).
 pub fn angle_between(a: glam::Quat, b: glam::Quat) -> f32 {
-    2.0 * a.dot(b).abs().min(1.0).acos()
+    // atan2 of the relative rotation's vector and scalar parts: exact near zero, where
+    // acos of a dot product loses most of f32's precision.
+    let d = a.inverse() * b;
+    2.0 * glam::Vec3::new(d.x, d.y, d.z).length().atan2(d.w.abs())
 }
 
 /// Where the data folder is, or `None` with a printed skip line.

@@ -4,8 +4,8 @@
 use super::*;
 use buyofu::frame::Frame;
 use buyofu::tracker::liberty::{
-    bytes_per_station, decode_ascii_record, decode_record, reset, shutdown, startup, LibertyLexer,
-    LibertySession, LibertySetup,
+    bytes_per_station, decode_ascii_record, decode_record, reset, shutdown, startup, LibertyLexer, LibertySession,
+    LibertySetup,
 };
 use buyofu::tracker::port::Port;
 use buyofu::tracker::{Lexer, TrackerError, Waits};
@@ -32,32 +32,17 @@ impl Sensors for FakeSensors {
 /// Sensor i somewhere on a performer below the overhead source, each turned its own way.
 fn world_pose(i: usize) -> Pose {
     Pose {
-        pos: Vec3::new(
-            -0.3 + 0.15 * i as f32,
-            0.1 - 0.05 * i as f32,
-            -1.7 + 0.1 * i as f32,
-        ),
-        rot: quat_from_euler_deg(
-            -40.0 + 25.0 * i as f32,
-            10.0 - 4.0 * i as f32,
-            30.0 * i as f32 - 80.0,
-        ),
+        pos: Vec3::new(-0.3 + 0.15 * i as f32, 0.1 - 0.05 * i as f32, -1.7 + 0.1 * i as f32),
+        rot: quat_from_euler_deg(-40.0 + 25.0 * i as f32, 10.0 - 4.0 * i as f32, 30.0 * i as f32 - 80.0),
     }
 }
 
 fn sensors(n: usize) -> FakeSensors {
-    FakeSensors {
-        t_us: 1_000_000,
-        poses: (0..n).map(world_pose).collect(),
-        measurements: 0,
-    }
+    FakeSensors { t_us: 1_000_000, poses: (0..n).map(world_pose).collect(), measurements: 0 }
 }
 
 fn device(n: usize) -> LibertyDevice {
-    LibertyDevice::new(LibertyDeviceConfig {
-        sensors: n,
-        ..LibertyDeviceConfig::default()
-    })
+    LibertyDevice::new(LibertyDeviceConfig { sensors: n, ..LibertyDeviceConfig::default() })
 }
 
 fn send(dev: &mut LibertyDevice, s: &mut FakeSensors, bytes: &[u8]) -> Vec<u8> {
@@ -80,26 +65,13 @@ fn rot_close(a: Quat, b: Quat, tol: f32) -> bool {
 fn source_placement() {
     assert_eq!(source_position([0.0, 0.0, 1.0]), Vec3::new(0.0, 0.0, -2.5));
     assert_eq!(source_position([1.0, 0.0, 0.0]), Vec3::new(-1.5, 0.0, -1.0));
-    assert_eq!(
-        source_position([0.0, 0.0, 0.0]),
-        source_position(FACTORY_HEMISPHERE)
-    );
-    assert_eq!(
-        LibertyDeviceConfig::default().source,
-        Vec3::new(0.0, 0.0, -2.5)
-    );
+    assert_eq!(source_position([0.0, 0.0, 0.0]), source_position(FACTORY_HEMISPHERE));
+    assert_eq!(LibertyDeviceConfig::default().source, Vec3::new(0.0, 0.0, -2.5));
     // A sensor 0.3 m behind the centre line, 1 m below the source.
     let src = Vec3::new(0.0, 0.0, -2.5);
     let world = Vec3::new(-0.3, 0.1, -1.5);
-    assert_eq!(
-        measured_position(src, Vec3::Z, world),
-        Vec3::new(-0.3, 0.1, 1.0)
-    );
-    assert_eq!(
-        measured_position(src, Vec3::X, world),
-        Vec3::new(0.3, -0.1, -1.0),
-        "mirrored"
-    );
+    assert_eq!(measured_position(src, Vec3::Z, world), Vec3::new(-0.3, 0.1, 1.0));
+    assert_eq!(measured_position(src, Vec3::X, world), Vec3::new(0.3, -0.1, -1.0), "mirrored");
 }
 
 #[test]
@@ -115,29 +87,15 @@ fn factory_state_answers_p_in_ascii() {
     assert_eq!(lines.len(), 3, "{text:?}");
     for (i, line) in lines.iter().enumerate() {
         assert!(line.starts_with(&format!("0{}P ", i + 1)), "{line:?}");
-        let rec =
-            decode_ascii_record(line.as_bytes(), &ItemList::FACTORY, LibertyUnits::Inches).unwrap();
+        let rec = decode_ascii_record(line.as_bytes(), &ItemList::FACTORY, LibertyUnits::Inches).unwrap();
         // Factory hemisphere +X: sensors behind the overhead source are mirrored.
         let want = measured_position(dev.config().source, Vec3::X, world_pose(i).pos);
-        assert!(
-            (rec.pose.pos - want).length() < 0.0254 * 0.001,
-            "station {}",
-            i + 1
-        );
+        assert!((rec.pose.pos - want).length() < 0.0254 * 0.001, "station {}", i + 1);
         assert!(rot_close(rec.pose.rot, world_pose(i).rot, 1e-4));
     }
     // Sensor 0 sits at x = -0.3, behind the source: reported mirrored, x = +0.3 m.
-    let first = decode_ascii_record(
-        lines[0].as_bytes(),
-        &ItemList::FACTORY,
-        LibertyUnits::Inches,
-    )
-    .unwrap();
-    assert!(
-        (first.pose.pos - Vec3::new(0.3, -0.1, -0.8)).length() < 1e-4,
-        "{:?}",
-        first.pose.pos
-    );
+    let first = decode_ascii_record(lines[0].as_bytes(), &ItemList::FACTORY, LibertyUnits::Inches).unwrap();
+    assert!((first.pose.pos - Vec3::new(0.3, -0.1, -0.8)).length() < 1e-4, "{:?}", first.pose.pos);
 }
 
 /// Configures binary output with `list`, `units` and hemisphere +Z, polls once, decodes.
@@ -145,16 +103,9 @@ fn poll_binary(codes: &[u8], units: LibertyUnits) -> (Vec<u8>, LibertyDevice, Fa
     let n = 4;
     let mut dev = device(n);
     let mut s = sensors(n);
-    let list = codes
-        .iter()
-        .map(|c| c.to_string())
-        .collect::<Vec<_>>()
-        .join(",");
+    let list = codes.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(",");
     let setup = format!("\rF1\rO*,{list}\rU{}\rH*,0,0,1\r", units.code());
-    assert!(
-        send(&mut dev, &mut s, setup.as_bytes()).is_empty(),
-        "configuration commands are silent"
-    );
+    assert!(send(&mut dev, &mut s, setup.as_bytes()).is_empty(), "configuration commands are silent");
     s.t_us = 2_500_000;
     let out = send(&mut dev, &mut s, b"P");
     (out, dev, s)
@@ -162,14 +113,7 @@ fn poll_binary(codes: &[u8], units: LibertyUnits) -> (Vec<u8>, LibertyDevice, Fa
 
 #[test]
 fn binary_round_trips_for_several_lists() {
-    let lists: [&[u8]; 6] = [
-        &[2, 4, 1],
-        &[8, 9, 11, 3, 7],
-        &[2, 4, 9],
-        &[6, 0, 2],
-        &[5, 3, 1, 8],
-        &[7],
-    ];
+    let lists: [&[u8]; 6] = [&[2, 4, 1], &[8, 9, 11, 3, 7], &[2, 4, 9], &[6, 0, 2], &[5, 3, 1, 8], &[7]];
     for codes in lists {
         for units in [LibertyUnits::Inches, LibertyUnits::Centimetres] {
             let (out, dev, _) = poll_binary(codes, units);
@@ -187,22 +131,11 @@ fn binary_round_trips_for_several_lists() {
             for (i, sample) in f.samples().iter().enumerate() {
                 let want = world_pose(i).pos - dev.config().source;
                 if has_pos {
-                    assert!(
-                        (sample.pose.pos - want).length() < 1e-5,
-                        "{codes:?} {units:?} sensor {i}"
-                    );
+                    assert!((sample.pose.pos - want).length() < 1e-5, "{codes:?} {units:?} sensor {i}");
                 }
-                assert!(rot_close(
-                    sample.pose.rot,
-                    world_pose(i).rot,
-                    if euler_only { 2e-3 } else { 1e-5 }
-                ));
+                assert!(rot_close(sample.pose.rot, world_pose(i).rot, if euler_only { 2e-3 } else { 1e-5 }));
             }
-            assert_eq!(
-                f.device_counter,
-                codes.contains(&9).then_some(600),
-                "2.5 s × 240 Hz"
-            );
+            assert_eq!(f.device_counter, codes.contains(&9).then_some(600), "2.5 s × 240 Hz");
             for (i, chunk) in out.chunks(len).enumerate() {
                 assert_eq!(&chunk[..4], &[b'L', b'Y', i as u8 + 1, b'P']);
                 let rec = decode_record(chunk, &items, units).unwrap();
@@ -219,10 +152,7 @@ fn binary_round_trips_for_several_lists() {
 fn continuous_output_at_the_rate_and_p_stops_it() {
     let mut dev = device(2);
     let mut s = sensors(2);
-    assert!(
-        send(&mut dev, &mut s, b"F1\rO*,2,7,9\rC\r").is_empty(),
-        "C itself sends nothing"
-    );
+    assert!(send(&mut dev, &mut s, b"F1\rO*,2,7,9\rC\r").is_empty(), "C itself sends nothing");
     let period = dev.stream_period().unwrap();
     assert!((period.as_secs_f64() - 1.0 / 240.0).abs() < 1e-9);
     let items = ItemList::from_codes(&[2, 7, 9]).unwrap();
@@ -258,10 +188,7 @@ fn ascii_continuous_output() {
     let mut out = Vec::new();
     dev.emit_stream(&mut s, &mut out);
     let text = String::from_utf8(out).unwrap();
-    assert!(
-        text.starts_with("01C ") && text.contains("\r\n02C "),
-        "{text:?}"
-    );
+    assert!(text.starts_with("01C ") && text.contains("\r\n02C "), "{text:?}");
 }
 
 #[test]
@@ -269,10 +196,7 @@ fn station_map_in_both_formats() {
     let mut dev = device(5);
     let mut s = sensors(5);
     assert_eq!(send(&mut dev, &mut s, b"\x150\r"), b"00U 001F 001F\r\n");
-    assert_eq!(
-        send(&mut dev, &mut s, b"F1\r\x150\r"),
-        [b'L', b'Y', 0, 0x15, 0, 0, 4, 0, 0x1F, 0, 0x1F, 0]
-    );
+    assert_eq!(send(&mut dev, &mut s, b"F1\r\x150\r"), [b'L', b'Y', 0, 0x15, 0, 0, 4, 0, 0x1F, 0, 0x1F, 0]);
 }
 
 #[test]
@@ -302,40 +226,22 @@ fn reset_is_silent_then_factory() {
     assert_eq!(dev.stream_period(), None);
     assert!(dev.is_resetting(s.t_us));
     s.t_us += 100_000;
-    assert!(
-        send(&mut dev, &mut s, b"\x16\rP").is_empty(),
-        "silent while resetting"
-    );
+    assert!(send(&mut dev, &mut s, b"\x16\rP").is_empty(), "silent while resetting");
     s.t_us += 100_001;
     assert!(!dev.is_resetting(s.t_us));
     let out = send(&mut dev, &mut s, b"P");
     let text = String::from_utf8(out).unwrap();
     assert!(text.starts_with("01P "), "factory ASCII output: {text:?}");
     assert_eq!(text.matches("\r\n").count(), 2, "factory list 2,4,1");
-    assert_eq!(
-        (dev.units(), dev.station_items(1)),
-        (LibertyUnits::Inches, Some(ItemList::FACTORY))
-    );
+    assert_eq!((dev.units(), dev.station_items(1)), (LibertyUnits::Inches, Some(ItemList::FACTORY)));
     assert_eq!(dev.hemisphere(2), Some(Vec3::X));
     // Frame count and timestamp start again at the end of the reset.
     let out = send(&mut dev, &mut s, b"F1\rO*,8,9\rP");
     let recs: Vec<Record> = out
         .chunks(16)
-        .map(|c| {
-            decode_record(
-                c,
-                &ItemList::from_codes(&[8, 9]).unwrap(),
-                LibertyUnits::Inches,
-            )
-            .unwrap()
-        })
+        .map(|c| decode_record(c, &ItemList::from_codes(&[8, 9]).unwrap(), LibertyUnits::Inches).unwrap())
         .collect();
-    assert_eq!(
-        recs.iter()
-            .map(|r| (r.timestamp_ms, r.frame_count))
-            .collect::<Vec<_>>(),
-        [(0, 0), (0, 0)]
-    );
+    assert_eq!(recs.iter().map(|r| (r.timestamp_ms, r.frame_count)).collect::<Vec<_>>(), [(0, 0), (0, 0)]);
 }
 
 #[test]
@@ -369,11 +275,7 @@ fn hemisphere_mirrors_positions_through_the_source() {
     for (i, sample) in f.samples().iter().enumerate() {
         let rel = world_pose(i).pos - src;
         let want = if i == 1 { rel } else { -rel };
-        assert!(
-            (sample.pose.pos - want).length() < 1e-5,
-            "sensor {i}: {:?} vs {want:?}",
-            sample.pose.pos
-        );
+        assert!((sample.pose.pos - want).length() < 1e-5, "sensor {i}: {:?} vs {want:?}", sample.pose.pos);
     }
     assert_eq!(dev.hemisphere(2), Some(Vec3::Z), "stored normalized");
     // A zero vector is no hemisphere: ignored.
@@ -387,20 +289,12 @@ fn per_station_output_lists() {
     let mut s = sensors(3);
     let out = send(&mut dev, &mut s, b"F1\rO*,2,4,9\rO2,7,9\rP");
     assert_eq!(out.len(), 36 + (8 + 16 + 4) + 36);
-    let mut lexer = LibertyLexer::new(
-        StationSet::first(3),
-        &ItemList::DAEMON,
-        LibertyUnits::Inches,
-    );
+    let mut lexer = LibertyLexer::new(StationSet::first(3), &ItemList::DAEMON, LibertyUnits::Inches);
     lexer.set_station_items(2, &ItemList::from_codes(&[7, 9]).unwrap());
     let f = frames(&out, &mut lexer)[0];
     assert_eq!(f.valid_count(), 3);
     assert!(rot_close(f.samples()[1].pose.rot, world_pose(1).rot, 1e-5));
-    assert_eq!(
-        f.samples()[1].pose.pos,
-        Vec3::ZERO,
-        "no position item for station 2"
-    );
+    assert_eq!(f.samples()[1].pose.pos, Vec3::ZERO, "no position item for station 2");
 }
 
 #[test]
@@ -411,38 +305,19 @@ fn commands_split_anywhere_in_lower_case() {
     for &b in b"\r\nf1\r\no*,2,4,9\r\nu1\r\nh*,0,0,1\r\nx0,1,0,0\ry0.5,0.2,0.8,0.9\rzz\rp" {
         dev.on_input(&[b], &mut s, &mut out);
     }
-    assert_eq!(
-        dev.filters(),
-        (
-            Filter::OFF,
-            Filter {
-                sensitivity: 0.5,
-                low: 0.2,
-                high: 0.8,
-                max_rate: 0.9
-            }
-        )
-    );
+    assert_eq!(dev.filters(), (Filter::OFF, Filter { sensitivity: 0.5, low: 0.2, high: 0.8, max_rate: 0.9 }));
     assert_eq!(dev.units(), LibertyUnits::Centimetres);
-    let mut lexer = LibertyLexer::new(
-        StationSet::first(2),
-        &ItemList::DAEMON,
-        LibertyUnits::Centimetres,
-    );
+    let mut lexer = LibertyLexer::new(StationSet::first(2), &ItemList::DAEMON, LibertyUnits::Centimetres);
     let f = frames(&out, &mut lexer);
     assert_eq!(f.len(), 1);
-    assert!(
-        (f[0].samples()[0].pose.pos - (world_pose(0).pos - dev.config().source)).length() < 1e-5
-    );
+    assert!((f[0].samples()[0].pose.pos - (world_pose(0).pos - dev.config().source)).length() < 1e-5);
 }
 
 #[test]
 fn garbage_input_never_disturbs_the_device() {
     let mut dev = device(2);
     let mut s = sensors(2);
-    let noise: Vec<u8> = (0..5000u32)
-        .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
-        .collect();
+    let noise: Vec<u8> = (0..5000u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8).collect();
     let mut out = Vec::new();
     // Without ^Y in it (a reset is a legitimate command), garbage changes nothing lasting:
     // after CR the device still answers P.
@@ -491,10 +366,7 @@ mod pty {
 
     impl Rig {
         fn new(n: usize) -> Rig {
-            Rig::with(LibertyDeviceConfig {
-                sensors: n,
-                ..LibertyDeviceConfig::default()
-            })
+            Rig::with(LibertyDeviceConfig { sensors: n, ..LibertyDeviceConfig::default() })
         }
 
         fn with(cfg: LibertyDeviceConfig) -> Rig {
@@ -505,10 +377,7 @@ mod pty {
             let flag = stop.clone();
             let thread = std::thread::spawn(move || {
                 let mut dev = LibertyDevice::new(cfg);
-                let mut sensors = ClockSensors {
-                    start: Instant::now(),
-                    poses: (0..n).map(world_pose).collect(),
-                };
+                let mut sensors = ClockSensors { start: Instant::now(), poses: (0..n).map(world_pose).collect() };
                 let _ = master.set_timeout(Duration::from_millis(1));
                 let mut buf = [0u8; 512];
                 let mut out = Vec::new();
@@ -538,12 +407,7 @@ mod pty {
                     }
                 }
             });
-            Rig {
-                path,
-                stop,
-                thread: Some(thread),
-                _slave: slave,
-            }
+            Rig { path, stop, thread: Some(thread), _slave: slave }
         }
     }
 
@@ -557,10 +421,7 @@ mod pty {
     }
 
     fn runtime() -> tokio::runtime::Runtime {
-        tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .expect("runtime")
+        tokio::runtime::Builder::new_current_thread().enable_all().build().expect("runtime")
     }
 
     async fn read_frames(port: &mut Port, lexer: &mut LibertyLexer, n: usize) -> Vec<Frame> {
@@ -568,10 +429,7 @@ mod pty {
         let deadline = tokio::time::Instant::now() + Duration::from_secs(2);
         let mut buf = [0u8; 256];
         while got.len() < n {
-            let k = tokio::time::timeout_at(deadline, port.read_some(&mut buf))
-                .await
-                .expect("frames in time")
-                .unwrap();
+            let k = tokio::time::timeout_at(deadline, port.read_some(&mut buf)).await.expect("frames in time").unwrap();
             got.extend(buf[..k].iter().filter_map(|&b| lexer.push(b)));
         }
         got
@@ -586,22 +444,11 @@ mod pty {
             port.send(b"C\r").await.unwrap();
             tokio::time::sleep(Duration::from_millis(20)).await;
             let setup = LibertySetup::default();
-            let session = startup(&mut port, &setup, 4, &Waits::short())
-                .await
-                .unwrap();
+            let session = startup(&mut port, &setup, 4, &Waits::short()).await.unwrap();
             assert_eq!(session.stations, StationSet::first(4));
             assert_eq!(session.detected, StationSet::first(4));
-            assert!(
-                session.who_am_i.starts_with("0LIBERTY 240/8"),
-                "{:?}",
-                session.who_am_i
-            );
-            assert_eq!(
-                session.who_am_i.lines().count(),
-                3,
-                "every line of the reply: {:?}",
-                session.who_am_i
-            );
+            assert!(session.who_am_i.starts_with("0LIBERTY 240/8"), "{:?}", session.who_am_i);
+            assert_eq!(session.who_am_i.lines().count(), 3, "every line of the reply: {:?}", session.who_am_i);
             assert_eq!(session.bytes_per_frame(), 4 * 36);
             let src = source_position(MOUNT_HEMISPHERE);
 
@@ -611,10 +458,7 @@ mod pty {
                 let f = read_frames(&mut port, &mut lexer, 1).await[0];
                 assert_eq!(f.valid_count(), 4);
                 for (i, s) in f.samples().iter().enumerate() {
-                    assert!(
-                        (s.pose.pos - (world_pose(i).pos - src)).length() < 1e-5,
-                        "sensor {i}"
-                    );
+                    assert!((s.pose.pos - (world_pose(i).pos - src)).length() < 1e-5, "sensor {i}");
                     assert!(rot_close(s.pose.rot, world_pose(i).rot, 2e-3));
                 }
                 assert!(f.device_counter.is_some());
@@ -623,10 +467,7 @@ mod pty {
             port.send(&session.stream_start_bytes()).await.unwrap();
             let streamed = read_frames(&mut port, &mut lexer, 12).await;
             let counts: Vec<u32> = streamed.iter().map(|f| f.device_counter.unwrap()).collect();
-            assert!(
-                counts.windows(2).all(|w| w[1] == w[0] + 1),
-                "consecutive measurements: {counts:?}"
-            );
+            assert!(counts.windows(2).all(|w| w[1] == w[0] + 1), "consecutive measurements: {counts:?}");
             assert!(streamed.iter().all(|f| f.valid_count() == 4));
             shutdown(&mut port).await.unwrap();
             tokio::time::sleep(Duration::from_millis(20)).await;
@@ -649,9 +490,7 @@ mod pty {
                 attitude_filter: Some(Filter::OFF),
                 ..LibertySetup::default()
             };
-            let session = startup(&mut port, &setup, 2, &Waits::short())
-                .await
-                .unwrap();
+            let session = startup(&mut port, &setup, 2, &Waits::short()).await.unwrap();
             assert_eq!(session.bytes_per_frame(), 2 * 48);
             let mut lexer = session.lexer();
             port.send(LibertySession::poll_bytes()).await.unwrap();
@@ -672,26 +511,17 @@ mod pty {
         runtime().block_on(async {
             let mut port = Port::open(&rig.path, 115_200).unwrap();
             let mut waits = Waits::short();
-            startup(&mut port, &LibertySetup::default(), 2, &waits)
-                .await
-                .unwrap();
+            startup(&mut port, &LibertySetup::default(), 2, &waits).await.unwrap();
             // Too short a settle: the device is still resetting and does not answer.
             waits.reset_settle = Duration::from_millis(10);
             reset(&mut port, &waits).await.unwrap();
-            let err = startup(&mut port, &LibertySetup::default(), 2, &waits)
-                .await
-                .unwrap_err();
+            let err = startup(&mut port, &LibertySetup::default(), 2, &waits).await.unwrap_err();
             assert!(matches!(err, TrackerError::Timeout { .. }), "{err:?}");
             tokio::time::sleep(Duration::from_millis(300)).await;
-            let session = startup(&mut port, &LibertySetup::default(), 2, &waits)
-                .await
-                .unwrap();
+            let session = startup(&mut port, &LibertySetup::default(), 2, &waits).await.unwrap();
             let mut lexer = session.lexer();
             port.send(LibertySession::poll_bytes()).await.unwrap();
-            assert_eq!(
-                read_frames(&mut port, &mut lexer, 1).await[0].valid_count(),
-                2
-            );
+            assert_eq!(read_frames(&mut port, &mut lexer, 1).await[0].valid_count(), 2);
         });
     }
 
@@ -700,22 +530,12 @@ mod pty {
         let rig = Rig::new(3);
         runtime().block_on(async {
             let mut port = Port::open(&rig.path, 115_200).unwrap();
-            let err = startup(&mut port, &LibertySetup::default(), 5, &Waits::short())
-                .await
-                .unwrap_err();
+            let err = startup(&mut port, &LibertySetup::default(), 5, &Waits::short()).await.unwrap_err();
             let msg = err.to_string();
             assert!(matches!(err, TrackerError::Config(_)), "{err:?}");
-            assert!(
-                msg.contains("3 active stations (1, 2, 3") && msg.contains("5 sensors"),
-                "{msg}"
-            );
-            let bad = LibertySetup {
-                items: vec![2, 12],
-                ..LibertySetup::default()
-            };
-            let err = startup(&mut port, &bad, 3, &Waits::short())
-                .await
-                .unwrap_err();
+            assert!(msg.contains("3 active stations (1, 2, 3") && msg.contains("5 sensors"), "{msg}");
+            let bad = LibertySetup { items: vec![2, 12], ..LibertySetup::default() };
+            let err = startup(&mut port, &bad, 3, &Waits::short()).await.unwrap_err();
             assert!(err.to_string().contains("output item 12"), "{err}");
         });
     }

@@ -82,7 +82,10 @@ fn codec(frames: usize, json: bool) -> anyhow::Result<ExitCode> {
     let mut llexer = LibertyLexer::new(stations, &items, LibertyUnits::Inches);
     let (liberty_fps, ln) = decode_rate(&mut llexer, &lbytes);
     let liberty_max = Budget { bytes_per_frame: 8 * items.record_len(), wire_fps: 0.0, baud: BAUD }.ceiling_fps();
-    anyhow::ensure!(fn_ as usize == frames && ln as usize == frames, "decoded {fn_} Flock and {ln} Liberty frames of {frames}");
+    anyhow::ensure!(
+        fn_ as usize == frames && ln as usize == frames,
+        "decoded {fn_} Flock and {ln} Liberty frames of {frames}"
+    );
 
     let flock_ratio = flock_fps / flock_max;
     let liberty_ratio = liberty_fps / liberty_max;
@@ -96,7 +99,9 @@ fn codec(frames: usize, json: bool) -> anyhow::Result<ExitCode> {
             })
         );
     } else {
-        println!("decode throughput, {frames} frames each, against the link's ceiling at {BAUD} baud (10 bits a byte):");
+        println!(
+            "decode throughput, {frames} frames each, against the link's ceiling at {BAUD} baud (10 bits a byte):"
+        );
         println!("  Flock 15 birds POSITION/ANGLES group: {flock_fps:>12.0} frames/s  link max {flock_max:>6.1}  ratio {flock_ratio:>9.0}×");
         println!("  Liberty 8 stations pos+Euler+count:   {liberty_fps:>12.0} frames/s  link max {liberty_max:>6.1}  ratio {liberty_ratio:>9.0}×");
     }

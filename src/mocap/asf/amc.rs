@@ -27,16 +27,9 @@ pub(super) fn parse(text: &str, src: &Source, skel: &AsfSkeleton) -> Result<Moti
     let n = skel.skeleton.len();
     let mut degrees = asf.degrees;
     let mut fully_specified = false;
-    let mut motion = Motion {
-        root: Vec::new(),
-        local: Vec::new(),
-    };
-    let mut st = State {
-        root: Vec3::ZERO,
-        local: vec![Quat::IDENTITY; n],
-        seen: vec![false; asf.bones.len()],
-        frame: None,
-    };
+    let mut motion = Motion { root: Vec::new(), local: Vec::new() };
+    let mut st =
+        State { root: Vec3::ZERO, local: vec![Quat::IDENTITY; n], seen: vec![false; asf.bones.len()], frame: None };
     let mut last_line = 0;
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
@@ -47,11 +40,7 @@ pub(super) fn parse(text: &str, src: &Source, skel: &AsfSkeleton) -> Result<Moti
         }
         if let Some(keyword) = content.strip_prefix(':') {
             if st.frame.is_some() {
-                return Err(src.expected(
-                    line,
-                    "a bone line or a frame number",
-                    &format!("':{keyword}'"),
-                ));
+                return Err(src.expected(line, "a bone line or a frame number", &format!("':{keyword}'")));
             }
             match keyword.trim().to_ascii_uppercase().as_str() {
                 "FULLY-SPECIFIED" => fully_specified = true,
@@ -65,20 +54,10 @@ pub(super) fn parse(text: &str, src: &Source, skel: &AsfSkeleton) -> Result<Moti
         let first = tokens.next().unwrap_or_default();
         if first.bytes().all(|b| b.is_ascii_digit()) {
             if tokens.next().is_some() {
-                return Err(src.expected(
-                    line,
-                    "a frame number alone on its line",
-                    &format!("'{content}'"),
-                ));
+                return Err(src.expected(line, "a frame number alone on its line", &format!("'{content}'")));
             }
-            let number: i64 = first.parse().map_err(|_| {
-                src.err(
-                    line,
-                    ParseError::BadNumber {
-                        token: first.to_string(),
-                    },
-                )
-            })?;
+            let number: i64 =
+                first.parse().map_err(|_| src.err(line, ParseError::BadNumber { token: first.to_string() }))?;
             if let Some((prev, _)) = st.frame {
                 if prev.checked_add(1) != Some(number) {
                     return Err(src.expected(
@@ -87,15 +66,7 @@ pub(super) fn parse(text: &str, src: &Source, skel: &AsfSkeleton) -> Result<Moti
                         &format!("frame {number}"),
                     ));
                 }
-                end_frame(
-                    &mut st,
-                    &mut motion,
-                    src,
-                    skel,
-                    fully_specified,
-                    line,
-                    &format!("frame {number}"),
-                )?;
+                end_frame(&mut st, &mut motion, src, skel, fully_specified, line, &format!("frame {number}"))?;
             }
             st.frame = Some((number, line));
             continue;
@@ -103,14 +74,8 @@ pub(super) fn parse(text: &str, src: &Source, skel: &AsfSkeleton) -> Result<Moti
         if st.frame.is_none() {
             return Err(src.expected(line, "a frame number", &format!("'{first}'")));
         }
-        let bone = *asf.index.get(first).ok_or_else(|| {
-            src.err(
-                line,
-                ParseError::UnknownBone {
-                    name: first.to_string(),
-                },
-            )
-        })?;
+        let bone =
+            *asf.index.get(first).ok_or_else(|| src.err(line, ParseError::UnknownBone { name: first.to_string() }))?;
         if st.seen[bone] {
             return Err(src.invalid(line, format!("bone '{first}' appears twice in one frame")));
         }
@@ -158,20 +123,10 @@ pub(super) fn parse(text: &str, src: &Source, skel: &AsfSkeleton) -> Result<Moti
     if st.frame.is_none() {
         return Err(src.err(
             last_line + 1,
-            ParseError::MissingSection {
-                section: "frames (a frame number and bone lines)".to_string(),
-            },
+            ParseError::MissingSection { section: "frames (a frame number and bone lines)".to_string() },
         ));
     }
-    end_frame(
-        &mut st,
-        &mut motion,
-        src,
-        skel,
-        fully_specified,
-        last_line + 1,
-        "end of file",
-    )?;
+    end_frame(&mut st, &mut motion, src, skel, fully_specified, last_line + 1, "end of file")?;
     Ok(motion)
 }
 
@@ -192,10 +147,7 @@ fn end_frame(
             let frame = st.frame.map(|f| f.0).unwrap_or_default();
             return Err(src.expected(
                 line,
-                &format!(
-                    "a line for bone '{}' in frame {frame} (the file is :FULLY-SPECIFIED)",
-                    bones[b].name
-                ),
+                &format!("a line for bone '{}' in frame {frame} (the file is :FULLY-SPECIFIED)", bones[b].name),
                 next,
             ));
         }

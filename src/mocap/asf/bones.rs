@@ -67,9 +67,7 @@ pub(super) struct Asf {
 /// `R_third · R_second · R_first` of angles about x, y, z (radians) in the order of
 /// `order` (axis indices): the first letter applies first.
 pub(super) fn ordered_rotation(angles: [f32; 3], order: [usize; 3]) -> Quat {
-    order.iter().fold(Quat::IDENTITY, |acc, &a| {
-        Quat::from_axis_angle(axis_unit(a), angles[a]) * acc
-    })
+    order.iter().fold(Quat::IDENTITY, |acc, &a| Quat::from_axis_angle(axis_unit(a), angles[a]) * acc)
 }
 
 fn parse_order(src: &Source, line: usize, t: &str) -> Result<[usize; 3], MocapError> {
@@ -136,21 +134,9 @@ struct Parser<'s> {
     in_hierarchy_block: bool,
 }
 
-fn numbers<const N: usize>(
-    src: &Source,
-    line: usize,
-    toks: &[&str],
-    what: &str,
-) -> Result<[f32; N], MocapError> {
+fn numbers<const N: usize>(src: &Source, line: usize, toks: &[&str], what: &str) -> Result<[f32; N], MocapError> {
     if toks.len() < N {
-        return Err(src.err(
-            line,
-            ParseError::ValueCount {
-                what: what.to_string(),
-                expected: N,
-                found: toks.len(),
-            },
-        ));
+        return Err(src.err(line, ParseError::ValueCount { what: what.to_string(), expected: N, found: toks.len() }));
     }
     let mut out = [0f32; N];
     for (k, t) in toks.iter().take(N).enumerate() {
@@ -159,22 +145,9 @@ fn numbers<const N: usize>(
     Ok(out)
 }
 
-fn exactly(
-    src: &Source,
-    line: usize,
-    toks: &[&str],
-    n: usize,
-    what: &str,
-) -> Result<(), MocapError> {
+fn exactly(src: &Source, line: usize, toks: &[&str], n: usize, what: &str) -> Result<(), MocapError> {
     if toks.len() != n {
-        return Err(src.err(
-            line,
-            ParseError::ValueCount {
-                what: what.to_string(),
-                expected: n,
-                found: toks.len(),
-            },
-        ));
+        return Err(src.err(line, ParseError::ValueCount { what: what.to_string(), expected: n, found: toks.len() }));
     }
     Ok(())
 }
@@ -199,16 +172,10 @@ impl<'s> Parser<'s> {
                 self.degrees = match rest[0].to_ascii_lowercase().as_str() {
                     "deg" | "degree" | "degrees" => true,
                     "rad" | "radian" | "radians" => false,
-                    other => {
-                        return Err(self.src.expected(line, "deg or rad", &format!("'{other}'")))
-                    }
+                    other => return Err(self.src.expected(line, "deg or rad", &format!("'{other}'"))),
                 };
             }
-            other => {
-                return Err(self
-                    .src
-                    .expected(line, "mass, length or angle", &format!("'{other}'")))
-            }
+            other => return Err(self.src.expected(line, "mass, length or angle", &format!("'{other}'"))),
         }
         Ok(())
     }
@@ -220,13 +187,7 @@ impl<'s> Parser<'s> {
                 for t in rest {
                     match Dof::parse(t) {
                         Some(d @ (Dof::Rot(_) | Dof::Trans(_))) => order.push(d),
-                        _ => {
-                            return Err(self.src.expected(
-                                line,
-                                "TX TY TZ RX RY RZ in some order",
-                                &format!("'{t}'"),
-                            ))
-                        }
+                        _ => return Err(self.src.expected(line, "TX TY TZ RX RY RZ in some order", &format!("'{t}'"))),
                     }
                 }
                 self.root_order = Some(order);
@@ -237,39 +198,25 @@ impl<'s> Parser<'s> {
             }
             "position" => {
                 exactly(self.src, line, rest, 3, "root position")?;
-                self.root_position =
-                    Vec3::from_array(numbers::<3>(self.src, line, rest, "root position")?);
+                self.root_position = Vec3::from_array(numbers::<3>(self.src, line, rest, "root position")?);
             }
             "orientation" => {
                 exactly(self.src, line, rest, 3, "root orientation")?;
                 self.root_orientation = numbers::<3>(self.src, line, rest, "root orientation")?;
             }
             other => {
-                return Err(self.src.expected(
-                    line,
-                    "order, axis, position or orientation",
-                    &format!("'{other}'"),
-                ))
+                return Err(self.src.expected(line, "order, axis, position or orientation", &format!("'{other}'")))
             }
         }
         Ok(())
     }
 
-    fn bone_line(
-        &mut self,
-        line: usize,
-        key: &str,
-        rest: &[&str],
-        tokens: &[&str],
-    ) -> Result<(), MocapError> {
+    fn bone_line(&mut self, line: usize, key: &str, rest: &[&str], tokens: &[&str]) -> Result<(), MocapError> {
         let src = self.src;
         let Some(draft) = self.draft.as_mut() else {
             return match key {
                 "begin" => {
-                    self.draft = Some(Draft {
-                        line,
-                        ..Draft::default()
-                    });
+                    self.draft = Some(Draft { line, ..Draft::default() });
                     Ok(())
                 }
                 _ => Err(src.expected(line, "'begin' of a bone", &format!("'{}'", tokens[0]))),
@@ -284,12 +231,7 @@ impl<'s> Parser<'s> {
             }
             "direction" => {
                 exactly(src, line, rest, 3, "direction")?;
-                draft.direction = Some(Vec3::from_array(numbers::<3>(
-                    src,
-                    line,
-                    rest,
-                    "direction",
-                )?));
+                draft.direction = Some(Vec3::from_array(numbers::<3>(src, line, rest, "direction")?));
             }
             "length" => {
                 exactly(src, line, rest, 1, "length")?;
@@ -308,9 +250,8 @@ impl<'s> Parser<'s> {
             "dof" => {
                 draft.dofs.clear();
                 for t in rest {
-                    let d = Dof::parse(t).ok_or_else(|| {
-                        src.expected(line, "rx, ry, rz, tx, ty, tz or l", &format!("'{t}'"))
-                    })?;
+                    let d = Dof::parse(t)
+                        .ok_or_else(|| src.expected(line, "rx, ry, rz, tx, ty, tz or l", &format!("'{t}'")))?;
                     draft.dofs.push(d);
                 }
             }
@@ -336,9 +277,7 @@ impl<'s> Parser<'s> {
         let missing = |what: &str| {
             src.err(
                 end_line,
-                ParseError::MissingSection {
-                    section: format!("'{what}' in the bone begun at line {}", d.line),
-                },
+                ParseError::MissingSection { section: format!("'{what}' in the bone begun at line {}", d.line) },
             )
         };
         let name = d.name.clone().ok_or_else(|| missing("name"))?;
@@ -350,19 +289,10 @@ impl<'s> Parser<'s> {
         }
         let to_rad = |v: f32| if self.degrees { v.to_radians() } else { v };
         let c = match d.axis {
-            Some((a, order, _)) => {
-                ordered_rotation([to_rad(a[0]), to_rad(a[1]), to_rad(a[2])], order)
-            }
+            Some((a, order, _)) => ordered_rotation([to_rad(a[0]), to_rad(a[1]), to_rad(a[2])], order),
             None => Quat::IDENTITY,
         };
-        self.bones.push(Bone {
-            name,
-            line: d.line,
-            direction,
-            length,
-            c,
-            dofs: d.dofs,
-        });
+        self.bones.push(Bone { name, line: d.line, direction, length, c, dofs: d.dofs });
         Ok(())
     }
 
@@ -372,9 +302,7 @@ impl<'s> Parser<'s> {
             "end" => self.in_hierarchy_block = false,
             _ => {
                 if !self.in_hierarchy_block {
-                    return Err(self
-                        .src
-                        .expected(line, "'begin'", &format!("'{}'", tokens[0])));
+                    return Err(self.src.expected(line, "'begin'", &format!("'{}'", tokens[0])));
                 }
                 let names = tokens.iter().map(|t| t.to_string()).collect();
                 self.hierarchy.push((line, names));
@@ -444,11 +372,7 @@ pub(super) fn parse(text: &str, src: &Source) -> Result<Asf, MocapError> {
             Section::Hierarchy => p.hierarchy_line(line, &tokens)?,
             Section::Documentation | Section::Other => {}
             Section::Preamble => {
-                return Err(src.expected(
-                    line,
-                    "a ':' keyword such as :units or :root",
-                    &format!("'{}'", tokens[0]),
-                ))
+                return Err(src.expected(line, "a ':' keyword such as :units or :root", &format!("'{}'", tokens[0])))
             }
         }
     }
@@ -459,28 +383,15 @@ pub(super) fn parse(text: &str, src: &Source) -> Result<Asf, MocapError> {
     if p.in_hierarchy_block {
         return Err(src.expected(end, "'end' of :hierarchy", "end of file"));
     }
-    for (seen, name) in [
-        (p.seen_root, ":root"),
-        (p.seen_bonedata, ":bonedata"),
-        (p.seen_hierarchy, ":hierarchy"),
-    ] {
+    for (seen, name) in [(p.seen_root, ":root"), (p.seen_bonedata, ":bonedata"), (p.seen_hierarchy, ":hierarchy")] {
         if !seen {
-            return Err(src.err(
-                end,
-                ParseError::MissingSection {
-                    section: format!("section {name}"),
-                },
-            ));
+            return Err(src.err(end, ParseError::MissingSection { section: format!("section {name}") }));
         }
     }
-    let root_order = p.root_order.clone().ok_or_else(|| {
-        src.err(
-            end,
-            ParseError::MissingSection {
-                section: "'order' in :root".to_string(),
-            },
-        )
-    })?;
+    let root_order = p
+        .root_order
+        .clone()
+        .ok_or_else(|| src.err(end, ParseError::MissingSection { section: "'order' in :root".to_string() }))?;
     let to_rad = |v: f32| if p.degrees { v.to_radians() } else { v };
     let o = p.root_orientation;
     let root_bone = Bone {
@@ -493,28 +404,18 @@ pub(super) fn parse(text: &str, src: &Source) -> Result<Asf, MocapError> {
     };
     let mut bones = vec![root_bone];
     bones.append(&mut p.bones);
-    let index: HashMap<String, usize> = bones
-        .iter()
-        .enumerate()
-        .map(|(i, b)| (b.name.clone(), i))
-        .collect();
+    let index: HashMap<String, usize> = bones.iter().enumerate().map(|(i, b)| (b.name.clone(), i)).collect();
     let mut parent = vec![None; bones.len()];
     let mut children = vec![Vec::new(); bones.len()];
     for (line, names) in &p.hierarchy {
         let lookup = |n: &String| {
-            index
-                .get(n)
-                .copied()
-                .ok_or_else(|| src.err(*line, ParseError::UnknownBone { name: n.clone() }))
+            index.get(n).copied().ok_or_else(|| src.err(*line, ParseError::UnknownBone { name: n.clone() }))
         };
         let a = lookup(&names[0])?;
         for n in &names[1..] {
             let b = lookup(n)?;
             if b == 0 || parent[b].is_some() || b == a {
-                return Err(src.invalid(
-                    *line,
-                    format!("bone '{n}' is given a second parent (or is the root)"),
-                ));
+                return Err(src.invalid(*line, format!("bone '{n}' is given a second parent (or is the root)")));
             }
             parent[b] = Some(a);
             children[a].push(b);
@@ -523,9 +424,7 @@ pub(super) fn parse(text: &str, src: &Source) -> Result<Asf, MocapError> {
     Ok(Asf {
         length_unit: p.length_unit,
         degrees: p.degrees,
-        root: Root {
-            position: p.root_position,
-        },
+        root: Root { position: p.root_position },
         bones,
         parent,
         children,

@@ -61,13 +61,7 @@ pub fn read_with(
     let (asf_path, amc_path) = (asf_path.as_ref(), amc_path.as_ref());
     let asf = read_text(asf_path)?;
     let amc = read_text(amc_path)?;
-    decode(
-        &asf,
-        &Source::new(asf_path.display().to_string()),
-        &amc,
-        &Source::new(amc_path.display().to_string()),
-        opts,
-    )
+    decode(&asf, &Source::new(asf_path.display().to_string()), &amc, &Source::new(amc_path.display().to_string()), opts)
 }
 
 /// Parses ASF and AMC text; the names stand for the files in errors.
@@ -76,20 +70,8 @@ pub fn parse(asf: &str, asf_name: &str, amc: &str, amc_name: &str) -> Result<Cli
 }
 
 /// [`parse`] with options.
-pub fn parse_with(
-    asf: &str,
-    asf_name: &str,
-    amc: &str,
-    amc_name: &str,
-    opts: ReadOptions,
-) -> Result<Clip, MocapError> {
-    decode(
-        asf,
-        &Source::new(asf_name),
-        amc,
-        &Source::new(amc_name),
-        opts,
-    )
+pub fn parse_with(asf: &str, asf_name: &str, amc: &str, amc_name: &str, opts: ReadOptions) -> Result<Clip, MocapError> {
+    decode(asf, &Source::new(asf_name), amc, &Source::new(amc_name), opts)
 }
 
 /// A skeleton read from an ASF, ready to read AMC motions against it: one parse of the ASF
@@ -118,27 +100,13 @@ impl AsfSkeleton {
         let asf = bones::parse(text, &src)?;
         let scale = match opts.scale {
             Some(s) if s.is_finite() && s > 0.0 => s,
-            Some(s) => {
-                return Err(src.invalid(0, format!("scale option {s} is not a positive length")))
-            }
+            Some(s) => return Err(src.invalid(0, format!("scale option {s} is not a positive length"))),
             None => (INCH as f64 / asf.length_unit) as f32,
         };
         let world = opts.axes.unwrap_or(FileAxes::STANDARD).world;
-        let conv = Conversion::new(
-            FileAxes {
-                world,
-                skeleton: world,
-            },
-            scale,
-        );
+        let conv = Conversion::new(FileAxes { world, skeleton: world }, scale);
         let (skeleton, joint_of_bone) = build_skeleton(&asf, &conv, &src)?;
-        Ok(AsfSkeleton {
-            asf,
-            skeleton,
-            joint_of_bone,
-            conv,
-            name: name.to_string(),
-        })
+        Ok(AsfSkeleton { asf, skeleton, joint_of_bone, conv, name: name.to_string() })
     }
 
     /// The skeleton in the tracker frame (bone starts and leaf ends as joints).
@@ -167,34 +135,19 @@ impl AsfSkeleton {
             Some(f) => return Err(src.invalid(0, format!("fps option {f} is not a usable rate"))),
         };
         let motion = amc::parse(text, &src, self)?;
-        let mut clip = Clip {
-            skeleton: self.skeleton.clone(),
-            fps,
-            root: motion.root,
-            local: motion.local,
-        };
+        let mut clip = Clip { skeleton: self.skeleton.clone(), fps, root: motion.root, local: motion.local };
         axes::apply_heading(&mut clip, opts.heading);
         Ok(clip)
     }
 }
 
-fn decode(
-    asf: &str,
-    asf_src: &Source,
-    amc: &str,
-    amc_src: &Source,
-    opts: ReadOptions,
-) -> Result<Clip, MocapError> {
+fn decode(asf: &str, asf_src: &Source, amc: &str, amc_src: &Source, opts: ReadOptions) -> Result<Clip, MocapError> {
     let skeleton = AsfSkeleton::parse(asf, &asf_src.name, opts)?;
     skeleton.parse_amc(amc, &amc_src.name, opts)
 }
 
 /// Bones in depth-first order from the root, each leaf followed by its `_end` joint.
-fn build_skeleton(
-    asf: &bones::Asf,
-    conv: &Conversion,
-    src: &Source,
-) -> Result<(Skeleton, Vec<usize>), MocapError> {
+fn build_skeleton(asf: &bones::Asf, conv: &Conversion, src: &Source) -> Result<(Skeleton, Vec<usize>), MocapError> {
     let mut joints = Vec::with_capacity(asf.bones.len() * 2);
     let mut joint_of_bone = vec![usize::MAX; asf.bones.len()];
     let mut stack = vec![0usize];
@@ -202,17 +155,10 @@ fn build_skeleton(
         let bone = &asf.bones[b];
         let (parent, offset) = match asf.parent[b] {
             None => (None, conv.world_point(asf.root.position)),
-            Some(p) => (
-                Some(joint_of_bone[p]),
-                conv.offset(asf.bones[p].direction * asf.bones[p].length),
-            ),
+            Some(p) => (Some(joint_of_bone[p]), conv.offset(asf.bones[p].direction * asf.bones[p].length)),
         };
         joint_of_bone[b] = joints.len();
-        joints.push(Joint {
-            name: bone.name.clone(),
-            parent,
-            offset,
-        });
+        joints.push(Joint { name: bone.name.clone(), parent, offset });
         if asf.children[b].is_empty() && b != 0 {
             joints.push(Joint {
                 name: format!("{}_end", bone.name),
@@ -225,10 +171,7 @@ fn build_skeleton(
     if let Some(b) = joint_of_bone.iter().position(|&j| j == usize::MAX) {
         return Err(src.invalid(
             asf.bones[b].line,
-            format!(
-                "bone '{}' is not attached to the root by :hierarchy",
-                asf.bones[b].name
-            ),
+            format!("bone '{}' is not attached to the root by :hierarchy", asf.bones[b].name),
         ));
     }
     let skeleton = Skeleton::new(joints).map_err(|e| src.invalid(1, e.to_string()))?;

@@ -219,19 +219,13 @@ fn amc_frame(number: usize, root: [f32; 3], set: &[(&str, &str)]) -> String {
 }
 
 fn amc(frames: &[String]) -> String {
-    format!(
-        "# test motion\n:FULLY-SPECIFIED\n:DEGREES\n{}",
-        frames.concat()
-    )
+    format!("# test motion\n:FULLY-SPECIFIED\n:DEGREES\n{}", frames.concat())
 }
 
 /// Frame 1: the T-pose with the root 17 units up. Frame 2: 10 units forward, the right
 /// upper arm swung by rx = 90°.
 fn two_frames() -> String {
-    amc(&[
-        amc_frame(1, [0.0, 17.0, 0.0], &[]),
-        amc_frame(2, [0.0, 17.0, 10.0], &[("rhumerus", "90 0 0")]),
-    ])
+    amc(&[amc_frame(1, [0.0, 17.0, 0.0], &[]), amc_frame(2, [0.0, 17.0, 10.0], &[("rhumerus", "90 0 0")])])
 }
 
 /// Metres per unit.
@@ -276,12 +270,7 @@ fn tpose_sites_are_in_the_tracker_frame() {
         (Site::LeftFoot, Vec3::new(0.0, -2.0, -3.0)),
     ];
     for (site, p) in expect {
-        assert!(
-            close(at(&s, site), p * U),
-            "{site}: {} vs {}",
-            at(&s, site),
-            p * U
-        );
+        assert!(close(at(&s, site), p * U), "{site}: {} vs {}", at(&s, site), p * U);
     }
     // The foot's end (toe) lies forward of the ankle.
     let mut joints = vec![Pose::IDENTITY; clip.skeleton.len()];
@@ -298,23 +287,13 @@ fn dof_rotations_turn_about_the_bone_axis_frame() {
     let clip = parse(ASF, "t.asf", &two_frames(), "t.amc").expect("parse");
     let s = sites(&clip, 1);
     assert!(close(at(&s, Site::Waist), Vec3::new(10.0, 0.0, -17.0) * U));
-    assert!(
-        close(at(&s, Site::RightHand), Vec3::new(20.0, 0.0, -25.0) * U),
-        "{}",
-        at(&s, Site::RightHand)
-    );
-    assert!(close(
-        at(&s, Site::RightUpperArm),
-        Vec3::new(12.5, 0.0, -25.0) * U
-    ));
+    assert!(close(at(&s, Site::RightHand), Vec3::new(20.0, 0.0, -25.0) * U), "{}", at(&s, Site::RightHand));
+    assert!(close(at(&s, Site::RightUpperArm), Vec3::new(12.5, 0.0, -25.0) * U));
     // The arm's segment rotation takes its rest direction (+Y) to forward (+X).
     let rot = s[Site::RightUpperArm.default_index()].rot;
     assert!(close(rot * Vec3::Y, Vec3::X), "{}", rot * Vec3::Y);
     // The left arm did not move.
-    assert!(close(
-        at(&s, Site::LeftHand),
-        Vec3::new(10.0, -10.0, -25.0) * U
-    ));
+    assert!(close(at(&s, Site::LeftHand), Vec3::new(10.0, -10.0, -25.0) * U));
 }
 
 #[test]
@@ -331,32 +310,19 @@ fn dof_values_apply_in_dof_order() {
 
 #[test]
 fn radians_and_a_length_override() {
-    let motion = two_frames()
-        .replace(":DEGREES", ":RADIANS")
-        .replace("rhumerus 90 0 0", "rhumerus 1.5707964 0 0");
+    let motion = two_frames().replace(":DEGREES", ":RADIANS").replace("rhumerus 90 0 0", "rhumerus 1.5707964 0 0");
     let opts = ReadOptions::default().with_scale(0.01).with_fps(60.0);
     let clip = parse_with(ASF, "t.asf", &motion, "t.amc", opts).expect("parse");
     assert_eq!(clip.fps, 60.0);
     let s = sites(&clip, 1);
-    assert!(close(
-        at(&s, Site::RightHand),
-        Vec3::new(20.0, 0.0, -25.0) * 0.01
-    ));
+    assert!(close(at(&s, Site::RightHand), Vec3::new(20.0, 0.0, -25.0) * 0.01));
 }
 
 #[test]
 fn one_asf_serves_several_amcs() {
     let skel = AsfSkeleton::parse(ASF, "t.asf", ReadOptions::default()).expect("asf");
-    let a = skel
-        .parse_amc(&two_frames(), "a.amc", ReadOptions::default())
-        .expect("a");
-    let b = skel
-        .parse_amc(
-            &amc(&[amc_frame(1, [0.0, 17.0, 0.0], &[])]),
-            "b.amc",
-            ReadOptions::default(),
-        )
-        .expect("b");
+    let a = skel.parse_amc(&two_frames(), "a.amc", ReadOptions::default()).expect("a");
+    let b = skel.parse_amc(&amc(&[amc_frame(1, [0.0, 17.0, 0.0], &[])]), "b.amc", ReadOptions::default()).expect("b");
     assert_eq!(a.skeleton, b.skeleton);
     assert_eq!(b.frames(), 1);
 }
@@ -364,10 +330,7 @@ fn one_asf_serves_several_amcs() {
 #[test]
 fn not_fully_specified_holds_missing_bones() {
     let frame2 = "2\nroot 0 17 10 0 0 0\n";
-    let motion = format!(
-        ":DEGREES\n{}{frame2}",
-        amc_frame(1, [0.0, 17.0, 0.0], &[("rhumerus", "90 0 0")])
-    );
+    let motion = format!(":DEGREES\n{}{frame2}", amc_frame(1, [0.0, 17.0, 0.0], &[("rhumerus", "90 0 0")]));
     let clip = parse(ASF, "t.asf", &motion, "t.amc").expect("parse");
     let h = clip.skeleton.find("rhumerus").expect("rhumerus");
     assert_eq!(clip.local_of(1)[h], clip.local_of(0)[h]);
@@ -377,10 +340,7 @@ fn not_fully_specified_holds_missing_bones() {
 fn error_at(result: Result<Clip, MocapError>, file: &str, line: usize) -> String {
     let e = result.expect_err("must fail");
     let msg = e.to_string();
-    assert!(
-        msg.starts_with(&format!("{file}:{line}: ")),
-        "expected {file}:{line}: {msg}"
-    );
+    assert!(msg.starts_with(&format!("{file}:{line}: ")), "expected {file}:{line}: {msg}");
     msg
 }
 
@@ -404,16 +364,9 @@ fn malformed_amc_names_file_and_line() {
     let msg = amc_error(&ok.replacen("lowerback 0 0 0", "lowback 0 0 0", 1), 6);
     assert!(msg.contains("bone 'lowback' is not defined"), "{msg}");
     // Truncated: the last frame lacks its last bones.
-    let cut: String = ok
-        .lines()
-        .take(lines - 3)
-        .map(|l| format!("{l}\n"))
-        .collect();
+    let cut: String = ok.lines().take(lines - 3).map(|l| format!("{l}\n")).collect();
     let msg = amc_error(&cut, lines - 2);
-    assert!(
-        msg.contains("bone 'lfemur' in frame 2") && msg.contains("end of file"),
-        "{msg}"
-    );
+    assert!(msg.contains("bone 'lfemur' in frame 2") && msg.contains("end of file"), "{msg}");
     // A short last line.
     let short = ok.trim_end().trim_end_matches(" 0").to_string();
     let msg = amc_error(&short, lines);
@@ -428,17 +381,11 @@ fn malformed_amc_names_file_and_line() {
     let msg = amc_error(":FULLY-SPECIFIED\n:DEGREES\n", 3);
     assert!(msg.contains("missing frames"), "{msg}");
     // A bone twice in one frame.
-    amc_error(
-        &ok.replacen("thorax 0 0 0\n", "thorax 0 0 0\nthorax 0 0 0\n", 1),
-        8,
-    );
+    amc_error(&ok.replacen("thorax 0 0 0\n", "thorax 0 0 0\nthorax 0 0 0\n", 1), 8);
 }
 
 fn asf_line(pattern: &str) -> usize {
-    ASF.lines()
-        .position(|l| l.contains(pattern))
-        .expect("pattern")
-        + 1
+    ASF.lines().position(|l| l.contains(pattern)).expect("pattern") + 1
 }
 
 #[test]
@@ -449,45 +396,21 @@ fn malformed_asf_names_file_and_line() {
     assert!(msg.contains("missing section :hierarchy"), "{msg}");
     let msg = asf_error(&ASF.replace(":bonedata", ":bonesdata"), end);
     assert!(msg.contains("missing section :bonedata"), "{msg}");
-    let msg = asf_error(
-        &ASF.replacen("direction 0 -1 0", "direction 0 -1 O", 1),
-        asf_line("direction 0 -1 0"),
-    );
+    let msg = asf_error(&ASF.replacen("direction 0 -1 0", "direction 0 -1 O", 1), asf_line("direction 0 -1 0"));
     assert!(msg.contains("'O'"), "{msg}");
-    let msg = asf_error(
-        &ASF.replacen("     length 7\n", "", 1),
-        asf_line("name lfemur") + 7,
-    );
+    let msg = asf_error(&ASF.replacen("     length 7\n", "", 1), asf_line("name lfemur") + 7);
     assert!(msg.contains("'length' in the bone begun at line"), "{msg}");
-    let msg = asf_error(
-        &ASF.replace("ltibia lfoot", "ltibia lfeet"),
-        asf_line("ltibia lfoot"),
-    );
+    let msg = asf_error(&ASF.replace("ltibia lfoot", "ltibia lfeet"), asf_line("ltibia lfoot"));
     assert!(msg.contains("bone 'lfeet' is not defined"), "{msg}");
-    let msg = asf_error(
-        &ASF.replacen("axis 0 0 90 XYZ", "axis 0 0 90 XXY", 1),
-        asf_line("axis 0 0 90 XYZ"),
-    );
+    let msg = asf_error(&ASF.replacen("axis 0 0 90 XYZ", "axis 0 0 90 XXY", 1), asf_line("axis 0 0 90 XYZ"));
     assert!(msg.contains("axis order"), "{msg}");
-    let msg = asf_error(
-        &ASF.replace("name rradius", "name rhumerus"),
-        asf_line("name rradius") - 1,
-    );
+    let msg = asf_error(&ASF.replace("name rradius", "name rhumerus"), asf_line("name rradius") - 1);
     assert!(msg.contains("defined twice"), "{msg}");
-    let msg = asf_error(
-        &ASF.replace("    rwrist rhand\n", ""),
-        asf_line("name rhand") - 1,
-    );
+    let msg = asf_error(&ASF.replace("    rwrist rhand\n", ""), asf_line("name rhand") - 1);
     assert!(msg.contains("not attached"), "{msg}");
-    let msg = asf_error(
-        &ASF.replace("    lwrist lhand\n  end\n", "    lwrist lhand\n"),
-        end - 1,
-    );
+    let msg = asf_error(&ASF.replace("    lwrist lhand\n  end\n", "    lwrist lhand\n"), end - 1);
     assert!(msg.contains("expected 'end' of :hierarchy"), "{msg}");
-    let msg = asf_error(
-        &ASF.replace("angle deg", "angle grad"),
-        asf_line("angle deg"),
-    );
+    let msg = asf_error(&ASF.replace("angle deg", "angle grad"), asf_line("angle deg"));
     assert!(msg.contains("deg or rad"), "{msg}");
 }
 

@@ -55,9 +55,7 @@ mod read;
 mod tests;
 mod write;
 
-pub use read::{
-    load, load_str, parse, parse_with, probe, probe_text, read, read_with, BvhInfo, Loaded,
-};
+pub use read::{load, load_str, parse, parse_with, probe, probe_text, read, read_with, BvhInfo, Loaded};
 pub use write::{write, write_file};
 
 use crate::mocap::{FileAxes, ReadOptions};
@@ -67,8 +65,6 @@ impl ReadOptions {
     /// The axes and units [`write`] uses (standard y-up, centimetres): reads any written
     /// file back exactly, without detection.
     pub fn standard_writer() -> ReadOptions {
-        ReadOptions::default()
-            .with_axes(FileAxes::STANDARD)
-            .with_scale(CM)
+        ReadOptions::default().with_axes(FileAxes::STANDARD).with_scale(CM)
     }
 }

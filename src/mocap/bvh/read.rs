@@ -193,19 +193,13 @@ fn parse_hierarchy(cur: &mut Cursor, src: &Source) -> Result<Hierarchy, MocapErr
     let mut channels = 0usize;
     while let Some(&top) = stack.last() {
         let Some((tok, line)) = cur.next_token() else {
-            return Err(src.expected(
-                cur.end_line(),
-                &format!("'}}' closing '{}'", joints[top].name),
-                &found(None),
-            ));
+            return Err(src.expected(cur.end_line(), &format!("'}}' closing '{}'", joints[top].name), &found(None)));
         };
         let end_site = joints[top].end_site;
         match tok.to_ascii_uppercase().as_str() {
             "OFFSET" => {
                 if joints[top].offset.is_some() {
-                    return Err(
-                        src.invalid(line, format!("second OFFSET in '{}'", joints[top].name))
-                    );
+                    return Err(src.invalid(line, format!("second OFFSET in '{}'", joints[top].name)));
                 }
                 let x = number(cur, src, "the OFFSET's x")?;
                 let y = number(cur, src, "the OFFSET's y")?;
@@ -214,37 +208,19 @@ fn parse_hierarchy(cur: &mut Cursor, src: &Source) -> Result<Hierarchy, MocapErr
             }
             "CHANNELS" if !end_site => {
                 if !joints[top].channels.is_empty() {
-                    return Err(
-                        src.invalid(line, format!("second CHANNELS in '{}'", joints[top].name))
-                    );
+                    return Err(src.invalid(line, format!("second CHANNELS in '{}'", joints[top].name)));
                 }
-                let (t, l) = cur
-                    .next_token()
-                    .ok_or_else(|| src.expected(cur.end_line(), "a channel count", &found(None)))?;
-                let n: usize = t
-                    .parse()
-                    .ok()
-                    .filter(|&n| n <= MAX_JOINT_CHANNELS)
-                    .ok_or_else(|| {
-                        src.expected(
-                            l,
-                            &format!("a channel count 0..={MAX_JOINT_CHANNELS}"),
-                            &found(Some(t)),
-                        )
-                    })?;
+                let (t, l) =
+                    cur.next_token().ok_or_else(|| src.expected(cur.end_line(), "a channel count", &found(None)))?;
+                let n: usize = t.parse().ok().filter(|&n| n <= MAX_JOINT_CHANNELS).ok_or_else(|| {
+                    src.expected(l, &format!("a channel count 0..={MAX_JOINT_CHANNELS}"), &found(Some(t)))
+                })?;
                 joints[top].first = channels;
                 for _ in 0..n {
-                    let (name, l) = cur.next_token().ok_or_else(|| {
-                        src.expected(cur.end_line(), "a channel name", &found(None))
-                    })?;
-                    let ch = Channel::parse(name).ok_or_else(|| {
-                        src.err(
-                            l,
-                            ParseError::UnknownChannel {
-                                name: name.to_string(),
-                            },
-                        )
-                    })?;
+                    let (name, l) =
+                        cur.next_token().ok_or_else(|| src.expected(cur.end_line(), "a channel name", &found(None)))?;
+                    let ch = Channel::parse(name)
+                        .ok_or_else(|| src.err(l, ParseError::UnknownChannel { name: name.to_string() }))?;
                     joints[top].channels.push(ch);
                 }
                 channels += n;
@@ -254,9 +230,7 @@ fn parse_hierarchy(cur: &mut Cursor, src: &Source) -> Result<Hierarchy, MocapErr
                 stack.push(j);
             }
             "END" if !end_site => {
-                let (t, l) = cur
-                    .next_token()
-                    .ok_or_else(|| src.expected(cur.end_line(), "'Site'", &found(None)))?;
+                let (t, l) = cur.next_token().ok_or_else(|| src.expected(cur.end_line(), "'Site'", &found(None)))?;
                 if !t.eq_ignore_ascii_case("Site") {
                     return Err(src.expected(l, "'Site' after 'End'", &found(Some(t))));
                 }
@@ -282,11 +256,8 @@ fn parse_hierarchy(cur: &mut Cursor, src: &Source) -> Result<Hierarchy, MocapErr
                 stack.pop();
             }
             _ => {
-                let expected = if end_site {
-                    "OFFSET or '}' in an End Site"
-                } else {
-                    "OFFSET, CHANNELS, JOINT, End Site or '}'"
-                };
+                let expected =
+                    if end_site { "OFFSET or '}' in an End Site" } else { "OFFSET, CHANNELS, JOINT, End Site or '}'" };
                 return Err(src.expected(line, expected, &found(Some(tok))));
             }
         }
@@ -318,13 +289,11 @@ fn parse_header(cur: &mut Cursor, src: &Source) -> Result<Header, MocapError> {
     if let Err((rest, line)) = cur.finish_line() {
         return Err(src.expected(line, "end of line after MOTION", &found(Some(rest))));
     }
-    let (line_text, line) = cur
-        .next_line()
-        .ok_or_else(|| src.expected(cur.end_line(), "'Frames: N'", &found(None)))?;
+    let (line_text, line) = cur.next_line().ok_or_else(|| src.expected(cur.end_line(), "'Frames: N'", &found(None)))?;
     let frames = match key_value(line_text) {
-        Some((key, value)) if key == "frames" => value.parse::<usize>().map_err(|_| {
-            src.expected(line, "a frame count after 'Frames:'", &found(Some(value)))
-        })?,
+        Some((key, value)) if key == "frames" => value
+            .parse::<usize>()
+            .map_err(|_| src.expected(line, "a frame count after 'Frames:'", &found(Some(value))))?,
         _ => return Err(src.expected(line, "'Frames: N'", &found(Some(line_text)))),
     };
     if frames == 0 {
@@ -334,11 +303,9 @@ fn parse_header(cur: &mut Cursor, src: &Source) -> Result<Header, MocapError> {
     let before = cur.clone();
     let frame_time = match cur.next_line() {
         Some((text, l)) => match key_value(text) {
-            Some((key, value)) if key == "frame time" => Some(FrameTime {
-                value: src.number(l, value)?,
-                text: value.to_string(),
-                line: l,
-            }),
+            Some((key, value)) if key == "frame time" => {
+                Some(FrameTime { value: src.number(l, value)?, text: value.to_string(), line: l })
+            }
             _ => {
                 *cur = before;
                 None
@@ -346,30 +313,15 @@ fn parse_header(cur: &mut Cursor, src: &Source) -> Result<Header, MocapError> {
         },
         None => None,
     };
-    Ok(Header {
-        frames,
-        frames_line: line,
-        frame_time,
-    })
+    Ok(Header { frames, frames_line: line, frame_time })
 }
 
 /// Reads `frames` lines of `channels` values each.
-fn parse_frames(
-    cur: &mut Cursor,
-    src: &Source,
-    header: &Header,
-    channels: usize,
-) -> Result<Vec<f32>, MocapError> {
+fn parse_frames(cur: &mut Cursor, src: &Source, header: &Header, channels: usize) -> Result<Vec<f32>, MocapError> {
     let mut values = Vec::with_capacity(header.frames.saturating_mul(channels).min(1 << 26));
     for k in 0..header.frames {
         let Some((text, line)) = cur.next_line() else {
-            return Err(src.err(
-                cur.end_line(),
-                ParseError::Truncated {
-                    expected: header.frames,
-                    found: k,
-                },
-            ));
+            return Err(src.err(cur.end_line(), ParseError::Truncated { expected: header.frames, found: k }));
         };
         let mut count = 0;
         for tok in text.split_ascii_whitespace() {
@@ -379,23 +331,15 @@ fn parse_frames(
             }
         }
         if count != channels {
-            return Err(src.err(
-                line,
-                ParseError::ValueCount {
-                    what: format!("frame {k}"),
-                    expected: channels,
-                    found: count,
-                },
-            ));
+            return Err(
+                src.err(line, ParseError::ValueCount { what: format!("frame {k}"), expected: channels, found: count })
+            );
         }
     }
     if let Some((_, line)) = cur.next_line() {
         return Err(src.invalid(
             line,
-            format!(
-                "more frame lines than the {} of 'Frames:' (line {})",
-                header.frames, header.frames_line
-            ),
+            format!("more frame lines than the {} of 'Frames:' (line {})", header.frames, header.frames_line),
         ));
     }
     Ok(values)
@@ -407,25 +351,11 @@ fn decode(text: &str, src: &Source, opts: ReadOptions) -> Result<Loaded, MocapEr
     let header = parse_header(&mut cur, src)?;
     let fps = match (opts.fps, &header.frame_time) {
         (Some(fps), _) if fps_usable(fps as f64) => fps,
-        (Some(fps), _) => {
-            return Err(src.invalid(0, format!("fps option {fps} is not a usable rate")))
-        }
+        (Some(fps), _) => return Err(src.invalid(0, format!("fps option {fps} is not a usable rate"))),
         (None, Some(ft)) if fps_usable(1.0 / ft.value) => (1.0 / ft.value) as f32,
-        (None, Some(ft)) => {
-            return Err(src.err(
-                ft.line,
-                ParseError::FrameTimeUnusable {
-                    value: ft.text.clone(),
-                },
-            ))
-        }
+        (None, Some(ft)) => return Err(src.err(ft.line, ParseError::FrameTimeUnusable { value: ft.text.clone() })),
         (None, None) => {
-            return Err(src.err(
-                header.frames_line + 1,
-                ParseError::FrameTimeUnusable {
-                    value: "missing".to_string(),
-                },
-            ))
+            return Err(src.err(header.frames_line + 1, ParseError::FrameTimeUnusable { value: "missing".to_string() }))
         }
     };
     let values = parse_frames(&mut cur, src, &header, h.channels)?;
@@ -445,11 +375,7 @@ fn build(
     let file_skeleton = Skeleton::new(
         h.joints
             .iter()
-            .map(|j| Joint {
-                name: j.name.clone(),
-                parent: j.parent,
-                offset: j.offset.unwrap_or(Vec3::ZERO),
-            })
+            .map(|j| Joint { name: j.name.clone(), parent: j.parent, offset: j.offset.unwrap_or(Vec3::ZERO) })
             .collect(),
     )
     .map_err(|e| src.invalid(1, e.to_string()))?;
@@ -465,9 +391,7 @@ fn build(
                 match *ch {
                     Channel::Position(a) if j == 0 => root[k][a] = v,
                     Channel::Position(_) => {}
-                    Channel::Rotation(a) => {
-                        q *= Quat::from_axis_angle(axis_unit(a), v.to_radians())
-                    }
+                    Channel::Rotation(a) => q *= Quat::from_axis_angle(axis_unit(a), v.to_radians()),
                 }
             }
             local[k * n + j] = q;
@@ -515,18 +439,9 @@ fn build(
         *r = conv.world_point(*r);
     }
     for (i, q) in local.iter_mut().enumerate() {
-        *q = if i % n == 0 {
-            conv.root_rotation(*q)
-        } else {
-            conv.rotation(*q)
-        };
+        *q = if i % n == 0 { conv.root_rotation(*q) } else { conv.rotation(*q) };
     }
-    let mut clip = Clip {
-        skeleton,
-        fps,
-        root,
-        local,
-    };
+    let mut clip = Clip { skeleton, fps, root, local };
     axes::apply_heading(&mut clip, opts.heading);
     Ok(Loaded { clip, axes, scale })
 }

@@ -145,35 +145,21 @@ const CHANNELS: usize = 6 + 16 * 3;
 fn frame_line(root: [f32; 3], rots: &[(&str, [f32; 3])]) -> String {
     let mut v = vec![root[0], root[1], root[2]];
     for j in MOVING {
-        let r = rots
-            .iter()
-            .find(|(n, _)| *n == j)
-            .map(|r| r.1)
-            .unwrap_or([0.0; 3]);
+        let r = rots.iter().find(|(n, _)| *n == j).map(|r| r.1).unwrap_or([0.0; 3]);
         v.extend_from_slice(&r);
     }
-    v.iter()
-        .map(|x| x.to_string())
-        .collect::<Vec<_>>()
-        .join(" ")
+    v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(" ")
 }
 
 fn tpose_file(frames: &[String], frame_time: &str) -> String {
-    format!(
-        "{TPOSE}Frames: {}\nFrame Time: {frame_time}\n{}\n",
-        frames.len(),
-        frames.join("\n")
-    )
+    format!("{TPOSE}Frames: {}\nFrame Time: {frame_time}\n{}\n", frames.len(), frames.join("\n"))
 }
 
 /// Two frames: the T-pose at hip height 95 cm, then moved 10 cm forward with the right arm
 /// turned down (+90° about the file's z).
 fn two_frames() -> String {
     tpose_file(
-        &[
-            frame_line([0.0, 95.0, 0.0], &[]),
-            frame_line([0.0, 95.0, 10.0], &[("RightArm", [90.0, 0.0, 0.0])]),
-        ],
+        &[frame_line([0.0, 95.0, 0.0], &[]), frame_line([0.0, 95.0, 10.0], &[("RightArm", [90.0, 0.0, 0.0])])],
         "0.0333333",
     )
 }
@@ -266,16 +252,11 @@ fn suit_file() -> String {
     for line in TPOSE.lines() {
         let t = line.trim_start();
         if let Some(rest) = t.strip_prefix("OFFSET ") {
-            let v: Vec<f32> = rest
-                .split_whitespace()
-                .map(|x| x.parse().unwrap())
-                .collect();
+            let v: Vec<f32> = rest.split_whitespace().map(|x| x.parse().unwrap()).collect();
             let indent = &line[..line.len() - t.len()];
             out.push_str(&format!("{indent}OFFSET {} {} {}\n", v[0], -v[2], v[1]));
         } else if t.starts_with("CHANNELS 6") {
-            out.push_str(
-                "  CHANNELS 6 Xposition Yposition Zposition Xrotation Yrotation Zrotation\n",
-            );
+            out.push_str("  CHANNELS 6 Xposition Yposition Zposition Xrotation Yrotation Zrotation\n");
         } else {
             out.push_str(line);
             out.push('\n');
@@ -284,16 +265,9 @@ fn suit_file() -> String {
     let frame = |z: f32| {
         let mut v = vec![0.0, 95.0, z, -90.0, 0.0, 0.0];
         v.extend(std::iter::repeat(0.0).take(48));
-        v.iter()
-            .map(|x: &f32| x.to_string())
-            .collect::<Vec<_>>()
-            .join(" ")
+        v.iter().map(|x: &f32| x.to_string()).collect::<Vec<_>>().join(" ")
     };
-    format!(
-        "{out}Frames: 2\nFrame Time: 0.01\n\n{}\n{}\n",
-        frame(0.0),
-        frame(10.0)
-    )
+    format!("{out}Frames: 2\nFrame Time: 0.01\n\n{}\n{}\n", frame(0.0), frame(10.0))
 }
 
 #[test]
@@ -303,20 +277,8 @@ fn suit_axes_are_detected_and_stand_the_rest_pose_up() {
     assert_eq!(l.scale, 0.01);
     let standard = parse(&two_frames(), "t.bvh").expect("standard");
     // Offsets come out as the standard file's: the rest pose stands, facing +X.
-    for (a, b) in l
-        .clip
-        .skeleton
-        .joints()
-        .iter()
-        .zip(standard.skeleton.joints())
-    {
-        assert!(
-            close(a.offset, b.offset),
-            "{}: {} vs {}",
-            a.name,
-            a.offset,
-            b.offset
-        );
+    for (a, b) in l.clip.skeleton.joints().iter().zip(standard.skeleton.joints()) {
+        assert!(close(a.offset, b.offset), "{}: {} vs {}", a.name, a.offset, b.offset);
     }
     // The root's −90° turn is absorbed: frame 0 is the rest pose.
     assert!(l.clip.local_of(0)[0].abs_diff_eq(Quat::IDENTITY, 1e-5));
@@ -325,10 +287,7 @@ fn suit_axes_are_detected_and_stand_the_rest_pose_up() {
     for site in Site::ALL {
         assert!(close(at(&s, site), at(&t, site)), "{site}");
     }
-    assert!(close(
-        at(&sites(&l.clip, 1), Site::Waist),
-        Vec3::new(0.10, 0.0, -0.95)
-    ));
+    assert!(close(at(&sites(&l.clip, 1), Site::Waist), Vec3::new(0.10, 0.0, -0.95)));
 }
 
 #[test]
@@ -341,10 +300,8 @@ fn units_are_guessed_from_size() {
                 let t = line.trim_start();
                 match t.strip_prefix("OFFSET ") {
                     Some(rest) => {
-                        let v: Vec<String> = rest
-                            .split_whitespace()
-                            .map(|x| (x.parse::<f32>().unwrap() * f).to_string())
-                            .collect();
+                        let v: Vec<String> =
+                            rest.split_whitespace().map(|x| (x.parse::<f32>().unwrap() * f).to_string()).collect();
                         format!("OFFSET {}", v.join(" "))
                     }
                     None => line.to_string(),
@@ -358,22 +315,10 @@ fn units_are_guessed_from_size() {
     let inch = load_text(&scale_offsets(1.0 / 2.54));
     assert_eq!(m.scale, 1.0);
     assert_eq!(inch.scale, crate::units::INCH);
-    for (a, b) in cm
-        .clip
-        .skeleton
-        .joints()
-        .iter()
-        .zip(m.clip.skeleton.joints())
-    {
+    for (a, b) in cm.clip.skeleton.joints().iter().zip(m.clip.skeleton.joints()) {
         assert!(close(a.offset, b.offset));
     }
-    for (a, b) in cm
-        .clip
-        .skeleton
-        .joints()
-        .iter()
-        .zip(inch.clip.skeleton.joints())
-    {
+    for (a, b) in cm.clip.skeleton.joints().iter().zip(inch.clip.skeleton.joints()) {
         assert!(close(a.offset, b.offset));
     }
 }
@@ -381,17 +326,10 @@ fn units_are_guessed_from_size() {
 #[test]
 fn heading_option_turns_the_first_frame_forward() {
     // Frame 0 turned 90° about the file's up (y): the performer faces +x, tracker −Y.
-    let text = tpose_file(
-        &[frame_line([0.0, 95.0, 0.0], &[("Hips", [0.0, 0.0, 90.0])])],
-        "0.01",
-    );
+    let text = tpose_file(&[frame_line([0.0, 95.0, 0.0], &[("Hips", [0.0, 0.0, 90.0])])], "0.01");
     let as_recorded = parse(&text, "t.bvh").expect("parse");
     let waist = |c: &Clip| sites(c, 0)[Site::Waist.default_index()].rot * Vec3::X;
-    assert!(
-        close(waist(&as_recorded), Vec3::NEG_Y),
-        "{}",
-        waist(&as_recorded)
-    );
+    assert!(close(waist(&as_recorded), Vec3::NEG_Y), "{}", waist(&as_recorded));
     let opts = ReadOptions::default().with_heading(Heading::FirstFrameForward);
     let turned = parse_with(&text, "t.bvh", opts).expect("parse");
     assert!(close(waist(&turned), Vec3::X), "{}", waist(&turned));
@@ -404,15 +342,11 @@ fn frame_time_zero_needs_an_fps() {
     assert!(e.is_frame_time_unusable(), "{e}");
     let msg = e.to_string();
     let line = TPOSE.lines().count() + 2;
-    assert!(
-        msg.starts_with(&format!("clip.bvh:{line}: Frame Time '0.0'")),
-        "{msg}"
-    );
+    assert!(msg.starts_with(&format!("clip.bvh:{line}: Frame Time '0.0'")), "{msg}");
     let info = probe_text(&text, "clip.bvh").expect("probe");
     assert!(!info.frame_time_usable());
     assert_eq!((info.frames, info.channels, info.joints), (1, CHANNELS, 22));
-    let clip =
-        parse_with(&text, "clip.bvh", ReadOptions::default().with_fps(100.0)).expect("fps given");
+    let clip = parse_with(&text, "clip.bvh", ReadOptions::default().with_fps(100.0)).expect("fps given");
     assert_eq!(clip.fps, 100.0);
 }
 
@@ -421,8 +355,7 @@ fn frame_time_missing_needs_an_fps() {
     let text = format!("{TPOSE}Frames: 1\n{}\n", frame_line([0.0, 95.0, 0.0], &[]));
     let e = parse(&text, "clip.bvh").unwrap_err();
     assert!(e.is_frame_time_unusable(), "{e}");
-    let clip =
-        parse_with(&text, "clip.bvh", ReadOptions::default().with_fps(120.0)).expect("fps given");
+    let clip = parse_with(&text, "clip.bvh", ReadOptions::default().with_fps(120.0)).expect("fps given");
     assert_eq!(clip.frames(), 1);
 }
 
@@ -434,10 +367,7 @@ fn load_text(text: &str) -> Loaded {
 fn error_at(text: &str, line: usize) -> String {
     let e = parse(text, "bad.bvh").expect_err("must fail");
     let msg = e.to_string();
-    assert!(
-        msg.starts_with(&format!("bad.bvh:{line}: ")),
-        "expected line {line}: {msg}"
-    );
+    assert!(msg.starts_with(&format!("bad.bvh:{line}: ")), "expected line {line}: {msg}");
     assert_eq!(e.line(), Some(line));
     msg
 }
@@ -460,21 +390,11 @@ fn malformed_files_name_file_and_line() {
     let msg = error_at(&bad, hierarchy_lines + 3);
     assert!(msg.contains("'9x5'"), "{msg}");
     // An unknown channel.
-    let msg = error_at(
-        &ok.replacen(
-            "Zrotation Xrotation Yrotation",
-            "Zrotation Xrotation Wrotation",
-            1,
-        ),
-        5,
-    );
+    let msg = error_at(&ok.replacen("Zrotation Xrotation Yrotation", "Zrotation Xrotation Wrotation", 1), 5);
     assert!(msg.contains("unknown channel 'Wrotation'"), "{msg}");
     // No MOTION section.
     let msg = error_at(TPOSE.trim_end().trim_end_matches("MOTION"), hierarchy_lines);
-    assert!(
-        msg.contains("expected 'MOTION', found end of file"),
-        "{msg}"
-    );
+    assert!(msg.contains("expected 'MOTION', found end of file"), "{msg}");
     // A garbled Frames line.
     let msg = error_at(&ok.replace("Frames: 2", "Frames two"), hierarchy_lines + 1);
     assert!(msg.contains("'Frames: N'"), "{msg}");
@@ -505,23 +425,12 @@ fn file_errors_name_the_path() {
 
 fn assert_same_clip(a: &Clip, b: &Clip) {
     assert_eq!(a.frames(), b.frames());
-    assert!(
-        (a.fps - b.fps).abs() < 1e-3 * a.fps,
-        "{} vs {}",
-        a.fps,
-        b.fps
-    );
+    assert!((a.fps - b.fps).abs() < 1e-3 * a.fps, "{} vs {}", a.fps, b.fps);
     assert_eq!(a.skeleton.len(), b.skeleton.len());
     for (x, y) in a.skeleton.joints().iter().zip(b.skeleton.joints()) {
         assert_eq!(x.name, y.name);
         assert_eq!(x.parent, y.parent);
-        assert!(
-            (x.offset - y.offset).length() < 1e-5,
-            "{}: {} vs {}",
-            x.name,
-            x.offset,
-            y.offset
-        );
+        assert!((x.offset - y.offset).length() < 1e-5, "{}: {} vs {}", x.name, x.offset, y.offset);
     }
     for (x, y) in a.root.iter().zip(&b.root) {
         assert!((*x - *y).length() < 1e-5, "{x} vs {y}");
@@ -544,11 +453,7 @@ fn write_then_read_gives_the_same_clip() {
     for k in 0..40 {
         let a = k as f32 * 9.0;
         frames.push(frame_line(
-            [
-                k as f32 * 1.5,
-                95.0 + (a.to_radians()).sin() * 3.0,
-                -(k as f32),
-            ],
+            [k as f32 * 1.5, 95.0 + (a.to_radians()).sin() * 3.0, -(k as f32)],
             &[
                 ("Hips", [5.0, -8.0, a]),
                 ("RightArm", [a - 170.0, 30.0, -60.0]),
@@ -634,8 +539,7 @@ mod prop {
     #[test]
     fn euler_convention_is_rz_ry_rx() {
         let q = Quat::from_euler(EulerRot::ZYX, 0.3, -0.2, 0.1);
-        let r =
-            Quat::from_rotation_z(0.3) * Quat::from_rotation_y(-0.2) * Quat::from_rotation_x(0.1);
+        let r = Quat::from_rotation_z(0.3) * Quat::from_rotation_y(-0.2) * Quat::from_rotation_x(0.1);
         assert!(q.abs_diff_eq(r, 1e-6));
     }
 }
@@ -657,10 +561,9 @@ fn no_prefix_or_garbling_panics() {
         doubled.insert(k, lines[k]);
         let _ = parse(&doubled.join("\n"), "d.bvh");
     }
-    for junk in [
-        "HIERARCHY\nROOT ÿ\n{\nOFFSET 1 2 3\nCHANNELS 1 ÿposition\n}",
-        "HIERARCHY\nROOT a\n{\nOFFSET 1e39 0 0\n}",
-    ] {
+    for junk in
+        ["HIERARCHY\nROOT ÿ\n{\nOFFSET 1 2 3\nCHANNELS 1 ÿposition\n}", "HIERARCHY\nROOT a\n{\nOFFSET 1e39 0 0\n}"]
+    {
         assert!(parse(junk, "j.bvh").is_err());
     }
 }

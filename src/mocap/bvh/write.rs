@@ -20,10 +20,7 @@ pub fn write(clip: &Clip, out: &mut impl Write) -> io::Result<()> {
         return Err(invalid("a clip without frames cannot be written as BVH"));
     }
     if !crate::mocap::fps_usable(clip.fps as f64) {
-        return Err(invalid(&format!(
-            "clip rate {} fps is not usable",
-            clip.fps
-        )));
+        return Err(invalid(&format!("clip rate {} fps is not usable", clip.fps)));
     }
     let plan = Plan::new(clip);
     let mut w = BufWriter::new(out);
@@ -48,14 +45,7 @@ pub fn write(clip: &Clip, out: &mut impl Write) -> io::Result<()> {
             // Root and joints alike: file axes on both sides (standard BVH: world = skeleton).
             let q = to_file * clip.local[k * n + j] * to_file.inverse();
             let (z, y, x) = as_f64(q).to_euler(EulerRot::ZYX);
-            push_values(
-                &mut line,
-                &[
-                    z.to_degrees() as f32,
-                    y.to_degrees() as f32,
-                    x.to_degrees() as f32,
-                ],
-            );
+            push_values(&mut line, &[z.to_degrees() as f32, y.to_degrees() as f32, x.to_degrees() as f32]);
         }
         writeln!(w, "{}", line.trim_end())?;
     }
@@ -65,10 +55,7 @@ pub fn write(clip: &Clip, out: &mut impl Write) -> io::Result<()> {
 /// [`write`] to a file (created or truncated).
 pub fn write_file(clip: &Clip, path: impl AsRef<Path>) -> Result<(), MocapError> {
     let path = path.as_ref();
-    let io_err = |source| MocapError::Io {
-        file: path.to_path_buf(),
-        source,
-    };
+    let io_err = |source| MocapError::Io { file: path.to_path_buf(), source };
     let mut file = std::fs::File::create(path).map_err(io_err)?;
     write(clip, &mut file).map_err(io_err)?;
     file.sync_all().map_err(io_err)
@@ -106,11 +93,7 @@ impl Plan {
             order.push(i);
             stack.extend(children[i].iter().rev());
         }
-        Plan {
-            order,
-            children,
-            end_site,
-        }
+        Plan { order, children, end_site }
     }
 }
 
@@ -143,20 +126,12 @@ fn write_hierarchy(w: &mut impl Write, clip: &Clip, plan: &Plan) -> io::Result<(
         writeln!(w, "{pad}{{")?;
         writeln!(w, "{pad}\tOFFSET {} {} {}", offset.x, offset.y, offset.z)?;
         if i == 0 {
-            writeln!(
-                w,
-                "{pad}\tCHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation"
-            )?;
+            writeln!(w, "{pad}\tCHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation")?;
         } else if !plan.end_site[i] {
             writeln!(w, "{pad}\tCHANNELS 3 Zrotation Yrotation Xrotation")?;
         }
         stack.push(Step::Close(depth));
-        stack.extend(
-            plan.children[i]
-                .iter()
-                .rev()
-                .map(|&c| Step::Open(c, depth + 1)),
-        );
+        stack.extend(plan.children[i].iter().rev().map(|&c| Step::Open(c, depth + 1)));
     }
     Ok(())
 }

@@ -163,13 +163,7 @@ impl Format {
 
     /// Whether the record starts with X Y Z.
     pub fn has_position(self) -> bool {
-        matches!(
-            self,
-            Format::Position
-                | Format::PositionAngles
-                | Format::PositionMatrix
-                | Format::PositionQuaternion
-        )
+        matches!(self, Format::Position | Format::PositionAngles | Format::PositionMatrix | Format::PositionQuaternion)
     }
 
     /// What orientation the record carries after the position (if any).
@@ -252,11 +246,7 @@ impl Default for Codec {
 impl Codec {
     /// A codec with the default divisor (32768) and convention (inverse).
     pub fn new(full_scale_in: f32) -> Codec {
-        Codec {
-            full_scale_in,
-            divisor: ScaleDivisor::default(),
-            convention: QuatConvention::default(),
-        }
+        Codec { full_scale_in, divisor: ScaleDivisor::default(), convention: QuatConvention::default() }
     }
 
     /// The value one word step (4 in `v`, the 14-bit resolution) stands for at `full_scale`.
@@ -303,9 +293,7 @@ impl Codec {
         match format.orientation() {
             Orientation::None => {}
             Orientation::Angles => vals[n..n + 3].copy_from_slice(&euler_deg_from_quat(pose.rot)),
-            Orientation::Matrix => {
-                vals[n..n + 9].copy_from_slice(&self.device_matrix(pose.rot).to_cols_array())
-            }
+            Orientation::Matrix => vals[n..n + 9].copy_from_slice(&self.device_matrix(pose.rot).to_cols_array()),
             Orientation::Quaternion => {
                 let q = self.device_quat(pose.rot);
                 vals[n..n + 4].copy_from_slice(&[q.w, q.x, q.y, q.z]);
@@ -430,9 +418,7 @@ impl Codec {
 
     fn rotation_of_matrix(&self, v: &[f32]) -> Option<Quat> {
         let d = Mat3::from_cols_slice(v);
-        let unit_cols = [d.x_axis, d.y_axis, d.z_axis]
-            .iter()
-            .all(|c| (c.length() - 1.0).abs() <= UNIT_TOLERANCE);
+        let unit_cols = [d.x_axis, d.y_axis, d.z_axis].iter().all(|c| (c.length() - 1.0).abs() <= UNIT_TOLERANCE);
         if !unit_cols || (d.determinant() - 1.0).abs() > 3.0 * UNIT_TOLERANCE {
             return None;
         }
@@ -504,9 +490,7 @@ mod tests {
     use proptest::prelude::*;
 
     fn bytes(hex: &str) -> Vec<u8> {
-        hex.split_whitespace()
-            .map(|h| u8::from_str_radix(h, 16).unwrap())
-            .collect()
+        hex.split_whitespace().map(|h| u8::from_str_radix(h, 16).unwrap()).collect()
     }
 
     #[test]
@@ -525,25 +509,17 @@ mod tests {
     #[test]
     fn worked_example_position_quaternion() {
         let rec = bytes("e3 11 0e 77 47 23 7f 3f 00 00 00 00 00 00 01");
-        let layout = RecordLayout {
-            format: Format::PositionQuaternion,
-            button: false,
-            group: true,
-        };
+        let layout = RecordLayout { format: Format::PositionQuaternion, button: false, group: true };
         assert_eq!(rec.len(), layout.len());
         let codec = Codec::new(FULL_SCALE_STANDARD_IN);
-        let v = codec
-            .decode_values(Format::PositionQuaternion, &rec)
-            .unwrap();
+        let v = codec.decode_values(Format::PositionQuaternion, &rec).unwrap();
         assert!((v[0] - 9.9976).abs() < 5e-5, "X {}", v[0]);
         assert!((v[1] + 5.0010).abs() < 5e-5, "Y {}", v[1]);
         assert!((v[2] - 19.9995).abs() < 5e-5, "Z {}", v[2]);
         assert!((v[3] - 0.99988).abs() < 5e-6, "q0 {}", v[3]);
         assert_eq!(&v[4..7], &[0.0, 0.0, 0.0]);
         assert_eq!(rec[14], 1, "address byte");
-        let s = codec
-            .decode_record(Format::PositionQuaternion, &rec)
-            .unwrap();
+        let s = codec.decode_record(Format::PositionQuaternion, &rec).unwrap();
         assert!((s.pose.pos - Vec3::new(9.9976, -5.0010, 19.9995) * INCH).length() < 1e-5);
         assert!(rotation_angle(s.pose.rot, Quat::IDENTITY) < 1e-6);
         assert!(!s.saturated);
@@ -552,11 +528,7 @@ mod tests {
     #[test]
     fn worked_example_position_angles() {
         let rec = bytes("e3 69 63 05 39 0c 00 20 00 00 00 00 02");
-        let layout = RecordLayout {
-            format: Format::PositionAngles,
-            button: false,
-            group: true,
-        };
+        let layout = RecordLayout { format: Format::PositionAngles, button: false, group: true };
         assert_eq!(rec.len(), layout.len());
         let codec = Codec::new(FULL_SCALE_STANDARD_IN);
         let v = codec.decode_values(Format::PositionAngles, &rec).unwrap();
@@ -567,21 +539,13 @@ mod tests {
         assert_eq!(&v[3..6], &[90.0, 0.0, 0.0]);
         assert_eq!(rec[12], 2, "address byte");
         let s = codec.decode_record(Format::PositionAngles, &rec).unwrap();
-        assert!(
-            (s.pose.rot * Vec3::X - Vec3::Y).length() < 1e-6,
-            "azimuth 90° turns +X to +Y"
-        );
+        assert!((s.pose.rot * Vec3::X - Vec3::Y).length() < 1e-6, "azimuth 90° turns +X to +Y");
     }
 
     #[test]
     fn the_32767_divisor_is_selectable() {
-        let codec = Codec {
-            divisor: ScaleDivisor::D32767,
-            ..Codec::new(36.0)
-        };
-        let v = codec
-            .decode_values(Format::Position, &bytes("e3 11 00 00 00 00"))
-            .unwrap();
+        let codec = Codec { divisor: ScaleDivisor::D32767, ..Codec::new(36.0) };
+        let v = codec.decode_values(Format::Position, &bytes("e3 11 00 00 00 00")).unwrap();
         assert!((v[0] - 9100.0 / 32767.0 * 36.0).abs() < 1e-5);
     }
 
@@ -604,19 +568,13 @@ mod tests {
             assert_eq!(Format::from_status_code(f.status_code()), Some(f));
         }
         assert_eq!(Format::from_byte(b'['), None);
-        assert!(Format::ALL
-            .iter()
-            .map(|f| f.record_len(true, true))
-            .all(|l| l <= MAX_RECORD_LEN));
+        assert!(Format::ALL.iter().map(|f| f.record_len(true, true)).all(|l| l <= MAX_RECORD_LEN));
     }
 
     #[test]
     fn positions_beyond_full_scale_clamp_and_saturate() {
         let codec = Codec::new(36.0);
-        let pose = Pose {
-            pos: Vec3::new(40.0, -40.0, 1.0) * INCH,
-            rot: Quat::IDENTITY,
-        };
+        let pose = Pose { pos: Vec3::new(40.0, -40.0, 1.0) * INCH, rot: Quat::IDENTITY };
         let mut out = Vec::new();
         assert!(codec.encode_record(&mut out, Format::Position, &pose, None, None));
         assert_eq!(decode_word(out[0], out[1]), WORD_MAX);
@@ -624,18 +582,10 @@ mod tests {
         let s = codec.decode_record(Format::Position, &out).unwrap();
         assert!(s.saturated);
         assert!((s.pose.pos.x / INCH - 35.9956).abs() < 1e-3);
-        let inside = Pose {
-            pos: Vec3::new(30.0, -30.0, 1.0) * INCH,
-            rot: Quat::IDENTITY,
-        };
+        let inside = Pose { pos: Vec3::new(30.0, -30.0, 1.0) * INCH, rot: Quat::IDENTITY };
         out.clear();
         assert!(!codec.encode_record(&mut out, Format::Position, &inside, None, None));
-        assert!(
-            !codec
-                .decode_record(Format::Position, &out)
-                .unwrap()
-                .saturated
-        );
+        assert!(!codec.decode_record(Format::Position, &out).unwrap().saturated);
     }
 
     #[test]
@@ -653,34 +603,21 @@ mod tests {
         // sends its inverse: q = (cos 45°, 0, 0, −sin 45°), and the matrix transposed:
         // columns (0, −1, 0), (1, 0, 0), (0, 0, 1).
         let codec = Codec::new(36.0);
-        let pose = Pose {
-            pos: Vec3::ZERO,
-            rot: quat_from_euler_deg(90.0, 0.0, 0.0),
-        };
+        let pose = Pose { pos: Vec3::ZERO, rot: quat_from_euler_deg(90.0, 0.0, 0.0) };
         let mut out = Vec::new();
         codec.encode_record(&mut out, Format::Quaternion, &pose, None, None);
         let q = codec.decode_values(Format::Quaternion, &out).unwrap();
         let h = std::f32::consts::FRAC_1_SQRT_2;
         let want = [h, 0.0, 0.0, -h];
         for i in 0..4 {
-            assert!(
-                (q[i] - want[i]).abs() < 1.3e-4,
-                "q{i} = {} want {}",
-                q[i],
-                want[i]
-            );
+            assert!((q[i] - want[i]).abs() < 1.3e-4, "q{i} = {} want {}", q[i], want[i]);
         }
         out.clear();
         codec.encode_record(&mut out, Format::Matrix, &pose, None, None);
         let m = codec.decode_values(Format::Matrix, &out).unwrap();
         let want = [0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
         for i in 0..9 {
-            assert!(
-                (m[i] - want[i]).abs() < 1.3e-4,
-                "m[{i}] = {} want {}",
-                m[i],
-                want[i]
-            );
+            assert!((m[i] - want[i]).abs() < 1.3e-4, "m[{i}] = {} want {}", m[i], want[i]);
         }
         // And this is the matrix Ascension documents: M12 = cos E · sin A = 1 (row 1,
         // column 2 is the 4th element sent, column by column).
@@ -690,58 +627,29 @@ mod tests {
     #[test]
     fn angles_quaternion_and_matrix_of_one_pose_agree() {
         for convention in [QuatConvention::Inverse, QuatConvention::Direct] {
-            let codec = Codec {
-                convention,
-                ..Codec::new(72.0)
-            };
+            let codec = Codec { convention, ..Codec::new(72.0) };
             let rot = quat_from_euler_deg(35.0, -20.0, 110.0);
-            let pose = Pose {
-                pos: Vec3::new(0.3, -0.2, 0.5),
-                rot,
-            };
-            let decoded: Vec<Quat> = [
-                Format::PositionAngles,
-                Format::PositionQuaternion,
-                Format::PositionMatrix,
-            ]
-            .into_iter()
-            .map(|f| {
-                let mut out = Vec::new();
-                codec.encode_record(&mut out, f, &pose, Some(1), None);
-                codec.decode_record(f, &out).unwrap().pose.rot
-            })
-            .collect();
+            let pose = Pose { pos: Vec3::new(0.3, -0.2, 0.5), rot };
+            let decoded: Vec<Quat> = [Format::PositionAngles, Format::PositionQuaternion, Format::PositionMatrix]
+                .into_iter()
+                .map(|f| {
+                    let mut out = Vec::new();
+                    codec.encode_record(&mut out, f, &pose, Some(1), None);
+                    codec.decode_record(f, &out).unwrap().pose.rot
+                })
+                .collect();
             for q in &decoded {
-                assert!(
-                    rotation_angle(*q, rot) < 1e-3,
-                    "{convention:?}: {q:?} vs {rot:?}"
-                );
+                assert!(rotation_angle(*q, rot) < 1e-3, "{convention:?}: {q:?} vs {rot:?}");
             }
         }
         // The conventions differ: a record made under one, read under the other, is the
         // inverse rotation; so the choice is observable and the test above can fail.
         let inv = Codec::new(36.0);
-        let direct = Codec {
-            convention: QuatConvention::Direct,
-            ..inv
-        };
+        let direct = Codec { convention: QuatConvention::Direct, ..inv };
         let rot = quat_from_euler_deg(60.0, 0.0, 0.0);
         let mut out = Vec::new();
-        inv.encode_record(
-            &mut out,
-            Format::Quaternion,
-            &Pose {
-                pos: Vec3::ZERO,
-                rot,
-            },
-            None,
-            None,
-        );
-        let read = direct
-            .decode_record(Format::Quaternion, &out)
-            .unwrap()
-            .pose
-            .rot;
+        inv.encode_record(&mut out, Format::Quaternion, &Pose { pos: Vec3::ZERO, rot }, None, None);
+        let read = direct.decode_record(Format::Quaternion, &out).unwrap().pose.rot;
         assert!(rotation_angle(read, rot.conjugate()) < 1e-3);
         assert!(rotation_angle(read, rot) > 1.0);
     }
@@ -749,10 +657,7 @@ mod tests {
     #[test]
     fn formats_without_position_or_orientation_decode_neutral() {
         let codec = Codec::new(36.0);
-        let pose = Pose {
-            pos: Vec3::new(0.1, 0.2, 0.3),
-            rot: quat_from_euler_deg(10.0, 20.0, 30.0),
-        };
+        let pose = Pose { pos: Vec3::new(0.1, 0.2, 0.3), rot: quat_from_euler_deg(10.0, 20.0, 30.0) };
         for f in Format::ALL {
             let mut out = Vec::new();
             codec.encode_record(&mut out, f, &pose, None, None);
@@ -769,29 +674,15 @@ mod tests {
     #[test]
     fn implausible_orientations_are_refused() {
         let codec = Codec::new(36.0);
-        assert!(codec
-            .decode_record(Format::Quaternion, &[0x80, 0, 0, 0, 0, 0, 0, 0])
-            .is_none());
+        assert!(codec.decode_record(Format::Quaternion, &[0x80, 0, 0, 0, 0, 0, 0, 0]).is_none());
         assert!(codec.decode_record(Format::Matrix, &[0x80; 18]).is_none());
-        assert!(
-            codec
-                .decode_record(Format::PositionAngles, &[0x80; 11])
-                .is_none(),
-            "too short"
-        );
+        assert!(codec.decode_record(Format::PositionAngles, &[0x80; 11]).is_none(), "too short");
     }
 
     #[test]
     fn button_and_address_bytes_follow_the_data() {
         let mut out = Vec::new();
-        encode_record(
-            &mut out,
-            Format::Angles,
-            &Pose::IDENTITY,
-            36.0,
-            Some(5),
-            Some(0x30),
-        );
+        encode_record(&mut out, Format::Angles, &Pose::IDENTITY, 36.0, Some(5), Some(0x30));
         assert_eq!(out.len(), Format::Angles.record_len(true, true));
         assert_eq!(out[0] & PHASING_BIT, PHASING_BIT);
         assert!(out[1..].iter().all(|b| b & PHASING_BIT == 0));
@@ -800,18 +691,12 @@ mod tests {
 
     fn pose_strategy(full_scale_in: f32) -> impl Strategy<Value = Pose> {
         let p = -full_scale_in..full_scale_in;
-        (
-            p.clone(),
-            p.clone(),
-            p,
-            -180.0f32..180.0,
-            -90.0f32..90.0,
-            -180.0f32..180.0,
-        )
-            .prop_map(|(x, y, z, a, e, r)| Pose {
+        (p.clone(), p.clone(), p, -180.0f32..180.0, -90.0f32..90.0, -180.0f32..180.0).prop_map(|(x, y, z, a, e, r)| {
+            Pose {
                 pos: Vec3::new(x, y, z) * INCH,
                 rot: quat_from_euler(a.to_radians(), e.to_radians(), r.to_radians()),
-            })
+            }
+        })
     }
 
     fn codec_strategy() -> impl Strategy<Value = Codec> {
@@ -820,11 +705,7 @@ mod tests {
             prop_oneof![Just(ScaleDivisor::D32768), Just(ScaleDivisor::D32767)],
             prop_oneof![Just(QuatConvention::Inverse), Just(QuatConvention::Direct)],
         )
-            .prop_map(|(full_scale_in, divisor, convention)| Codec {
-                full_scale_in,
-                divisor,
-                convention,
-            })
+            .prop_map(|(full_scale_in, divisor, convention)| Codec { full_scale_in, divisor, convention })
     }
 
     /// Angle difference in degrees on the circle.

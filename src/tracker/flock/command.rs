@@ -52,9 +52,7 @@ impl Hemisphere {
 
     /// The hemisphere two data bytes name.
     pub fn from_bytes(axis: u8, sign: u8) -> Option<Hemisphere> {
-        Hemisphere::ALL
-            .into_iter()
-            .find(|h| h.bytes() == [axis, sign])
+        Hemisphere::ALL.into_iter().find(|h| h.bytes() == [axis, sign])
     }
 
     /// The unit vector (tracker axes) pointing into the hemisphere.
@@ -96,12 +94,7 @@ pub enum ReportRate {
 
 impl ReportRate {
     /// Every report rate.
-    pub const ALL: [ReportRate; 4] = [
-        ReportRate::Every1,
-        ReportRate::Every2,
-        ReportRate::Every8,
-        ReportRate::Every32,
-    ];
+    pub const ALL: [ReportRate; 4] = [ReportRate::Every1, ReportRate::Every2, ReportRate::Every8, ReportRate::Every32];
 
     /// The command byte.
     pub fn byte(self) -> u8 {
@@ -174,13 +167,9 @@ impl AddressingMode {
 
     /// The least mode that reaches `units` units (none beyond 126).
     pub fn for_units(units: usize) -> Option<AddressingMode> {
-        [
-            AddressingMode::Normal,
-            AddressingMode::Expanded,
-            AddressingMode::SuperExpanded,
-        ]
-        .into_iter()
-        .find(|m| units <= m.max_address() as usize)
+        [AddressingMode::Normal, AddressingMode::Expanded, AddressingMode::SuperExpanded]
+            .into_iter()
+            .find(|m| units <= m.max_address() as usize)
     }
 }
 
@@ -495,12 +484,7 @@ mod byte {
 /// [`Param::change_len`]); `None` for a byte that is no command.
 fn data_len(cmd: u8) -> Option<usize> {
     Some(match cmd {
-        byte::STREAM
-        | byte::POINT
-        | byte::STOP_STREAM
-        | byte::RUN
-        | byte::SLEEP
-        | byte::FBB_RESET => 0,
+        byte::STREAM | byte::POINT | byte::STOP_STREAM | byte::RUN | byte::SLEEP | byte::FBB_RESET => 0,
         byte::HEMISPHERE => 2,
         byte::BUTTON_MODE | byte::EXAMINE | byte::CHANGE | byte::SYNC | byte::NEXT_TRANSMITTER => 1,
         byte::REFERENCE_FRAME1 | byte::ANGLE_ALIGN1 => 12,
@@ -515,9 +499,7 @@ fn data_len(cmd: u8) -> Option<usize> {
 pub fn encode_prefix(address: u8, mode: AddressingMode, out: &mut Vec<u8>) {
     match address {
         1..=15 if mode != AddressingMode::SuperExpanded => out.push(byte::PREFIX_NORMAL + address),
-        16..=30 if mode != AddressingMode::SuperExpanded => {
-            out.push(byte::PREFIX_EXPANDED + (address - 16))
-        }
+        16..=30 if mode != AddressingMode::SuperExpanded => out.push(byte::PREFIX_EXPANDED + (address - 16)),
         _ => out.extend_from_slice(&[byte::PREFIX_SUPER, address]),
     }
 }
@@ -553,13 +535,9 @@ impl Command {
             Command::ReportRate(r) => out.push(r.byte()),
             Command::Format(f) => out.push(f.byte()),
             Command::Sync(t) => out.extend_from_slice(&[byte::SYNC, t]),
-            Command::NextTransmitter {
-                address,
-                transmitter,
-            } => out.extend_from_slice(&[
-                byte::NEXT_TRANSMITTER,
-                (address << 4) | (transmitter & 0x0F),
-            ]),
+            Command::NextTransmitter { address, transmitter } => {
+                out.extend_from_slice(&[byte::NEXT_TRANSMITTER, (address << 4) | (transmitter & 0x0F)])
+            }
             Command::FbbReset => out.push(byte::FBB_RESET),
             Command::ReferenceFrame1(w) => {
                 out.push(byte::REFERENCE_FRAME1);
@@ -591,22 +569,14 @@ impl Command {
 
 /// Words of azimuth, elevation, roll in degrees for `r` and `q` (× 32768 / 180°).
 pub fn angle_words(azimuth: f32, elevation: f32, roll: f32) -> [i16; 3] {
-    [azimuth, elevation, roll]
-        .map(|d| (d / 180.0 * 32768.0).round().clamp(-32768.0, 32767.0) as i16)
+    [azimuth, elevation, roll].map(|d| (d / 180.0 * 32768.0).round().clamp(-32768.0, 32767.0) as i16)
 }
 
 /// Words of sin A, cos A, sin E, cos E, sin R, cos R for `H` and `J` (× 32768).
 pub fn sin_cos_words(azimuth: f32, elevation: f32, roll: f32) -> [i16; 6] {
     let w = |x: f32| (x * 32768.0).round().clamp(-32768.0, 32767.0) as i16;
     let [a, e, r] = [azimuth, elevation, roll].map(f32::to_radians);
-    [
-        w(a.sin()),
-        w(a.cos()),
-        w(e.sin()),
-        w(e.cos()),
-        w(r.sin()),
-        w(r.cos()),
-    ]
+    [w(a.sin()), w(a.cos()), w(e.sin()), w(e.cos()), w(r.sin()), w(r.cos())]
 }
 
 /// The rotation (`Rz·Ry·Rx`) of `r` / `q` words.
@@ -655,13 +625,7 @@ impl Default for CommandParser {
 impl CommandParser {
     /// A parser between commands.
     pub fn new() -> CommandParser {
-        CommandParser {
-            state: ParseState::Idle,
-            prefix: None,
-            buf: [0; 12],
-            have: 0,
-            ignored: 0,
-        }
+        CommandParser { state: ParseState::Idle, prefix: None, buf: [0; 12], have: 0, ignored: 0 }
     }
 
     /// Bytes skipped so far (unknown bytes and the bytes of commands not accepted).
@@ -697,10 +661,7 @@ impl CommandParser {
                         Some(p) if p.change_len() > 0 => {
                             self.buf[0] = b;
                             self.have = 0;
-                            self.state = ParseState::ChangeValue {
-                                param: b,
-                                need: p.change_len(),
-                            };
+                            self.state = ParseState::ChangeValue { param: b, need: p.change_len() };
                             None
                         }
                         _ => self.skip(2),
@@ -719,8 +680,7 @@ impl CommandParser {
                 if self.have < need {
                     return None;
                 }
-                let setting = Param::from_number(param)
-                    .and_then(|p| Setting::parse(p, &self.buf[1..1 + need]));
+                let setting = Param::from_number(param).and_then(|p| Setting::parse(p, &self.buf[1..1 + need]));
                 match setting {
                     Some(s) => self.emit(Command::Change(s)),
                     None => self.skip(2 + need),
@@ -786,10 +746,7 @@ impl CommandParser {
                 None => return self.skip(2),
             },
             byte::SYNC => Command::Sync(d[0]),
-            byte::NEXT_TRANSMITTER => Command::NextTransmitter {
-                address: d[0] >> 4,
-                transmitter: d[0] & 0x0F,
-            },
+            byte::NEXT_TRANSMITTER => Command::NextTransmitter { address: d[0] >> 4, transmitter: d[0] & 0x0F },
             byte::REFERENCE_FRAME1 => Command::ReferenceFrame1(std::array::from_fn(word)),
             byte::ANGLE_ALIGN1 => Command::AngleAlign1(std::array::from_fn(word)),
             byte::REFERENCE_FRAME2 => Command::ReferenceFrame2(std::array::from_fn(word)),
@@ -837,10 +794,7 @@ mod tests {
         Command::Point.encode(Some(16), &mut out);
         Command::Point.encode(Some(30), &mut out);
         Command::Point.encode(Some(31), &mut out);
-        assert_eq!(
-            out,
-            [0xF1, b'B', 0xFF, b'B', 0xE0, b'B', 0xEE, b'B', 0xA0, 31, b'B']
-        );
+        assert_eq!(out, [0xF1, b'B', 0xFF, b'B', 0xE0, b'B', 0xEE, b'B', 0xA0, 31, b'B']);
         let mut se = Vec::new();
         encode_prefix(3, AddressingMode::SuperExpanded, &mut se);
         assert_eq!(se, [0xA0, 3]);
@@ -857,47 +811,20 @@ mod tests {
             (Command::StopStream, vec![0x3F]),
             (Command::Run, vec![0x46]),
             (Command::Sleep, vec![0x47]),
-            (
-                Command::Hemisphere(Hemisphere::Lower),
-                vec![0x4C, 0x0C, 0x00],
-            ),
-            (
-                Command::Hemisphere(Hemisphere::Left),
-                vec![0x4C, 0x06, 0x01],
-            ),
+            (Command::Hemisphere(Hemisphere::Lower), vec![0x4C, 0x0C, 0x00]),
+            (Command::Hemisphere(Hemisphere::Left), vec![0x4C, 0x06, 0x01]),
             (Command::ButtonMode(true), vec![0x4D, 1]),
             (Command::Examine(Param::FlockStatus), vec![0x4F, 0x24]),
-            (
-                Command::Change(Setting::AutoConfig(16)),
-                vec![0x50, 0x32, 16],
-            ),
-            (
-                Command::Change(Setting::GroupMode(true)),
-                vec![0x50, 0x23, 0x01],
-            ),
-            (
-                Command::Change(Setting::MeasurementRate(25600)),
-                vec![0x50, 0x07, 0x00, 0x64],
-            ),
-            (
-                Command::Change(Setting::PositionScaling(PositionScaling::In72)),
-                vec![0x50, 0x03, 1, 0],
-            ),
+            (Command::Change(Setting::AutoConfig(16)), vec![0x50, 0x32, 16]),
+            (Command::Change(Setting::GroupMode(true)), vec![0x50, 0x23, 0x01]),
+            (Command::Change(Setting::MeasurementRate(25600)), vec![0x50, 0x07, 0x00, 0x64]),
+            (Command::Change(Setting::PositionScaling(PositionScaling::In72)), vec![0x50, 0x03, 1, 0]),
             (Command::ReportRate(ReportRate::Every8), vec![b'S']),
             (Command::Format(Format::Quaternion), vec![b'\\']),
             (Command::Sync(1), vec![0x41, 1]),
-            (
-                Command::NextTransmitter {
-                    address: 2,
-                    transmitter: 1,
-                },
-                vec![0x30, 0x21],
-            ),
+            (Command::NextTransmitter { address: 2, transmitter: 1 }, vec![0x30, 0x21]),
             (Command::FbbReset, vec![0x2F]),
-            (
-                Command::ReferenceFrame2([1, -1, 256]),
-                vec![0x72, 1, 0, 0xFF, 0xFF, 0, 1],
-            ),
+            (Command::ReferenceFrame2([1, -1, 256]), vec![0x72, 1, 0, 0xFF, 0xFF, 0, 1]),
         ];
         for (cmd, bytes) in cases {
             assert_eq!(cmd.to_bytes(None), bytes, "{cmd:?}");
@@ -925,21 +852,11 @@ mod tests {
             (Param::Hemisphere, 22, 2),
             (Param::GroupMode, 35, 1),
         ] {
-            assert_eq!(
-                (p.number(), p.reply_len(Normal), p.change_len()),
-                (n, len, len),
-                "{p:?}"
-            );
+            assert_eq!((p.number(), p.reply_len(Normal), p.change_len()), (n, len, len), "{p:?}");
             assert_eq!(Param::from_number(n), Some(p));
         }
-        assert_eq!(
-            [Normal, Expanded, SuperExpanded].map(|m| Param::FlockStatus.reply_len(m)),
-            [14, 30, 126]
-        );
-        assert_eq!(
-            [Normal, Expanded, SuperExpanded].map(|m| Param::AutoConfig.reply_len(m)),
-            [5, 7, 19]
-        );
+        assert_eq!([Normal, Expanded, SuperExpanded].map(|m| Param::FlockStatus.reply_len(m)), [14, 30, 126]);
+        assert_eq!([Normal, Expanded, SuperExpanded].map(|m| Param::AutoConfig.reply_len(m)), [5, 7, 19]);
         assert_eq!(Param::AutoConfig.change_len(), 1);
         assert_eq!(Param::from_number(5), None);
         assert_eq!(AddressingMode::for_units(14), Some(Normal));
@@ -968,8 +885,7 @@ mod tests {
 
     fn setting_strategy() -> impl Strategy<Value = Setting> {
         prop_oneof![
-            prop_oneof![Just(PositionScaling::In36), Just(PositionScaling::In72)]
-                .prop_map(Setting::PositionScaling),
+            prop_oneof![Just(PositionScaling::In36), Just(PositionScaling::In72)].prop_map(Setting::PositionScaling),
             any::<u16>().prop_map(Setting::Filter),
             any::<u16>().prop_map(Setting::MeasurementRateCount),
             any::<u16>().prop_map(Setting::MeasurementRate),
@@ -994,10 +910,7 @@ mod tests {
             (0usize..4).prop_map(|i| Command::ReportRate(ReportRate::ALL[i])),
             (0usize..7).prop_map(|i| Command::Format(Format::ALL[i])),
             any::<u8>().prop_map(Command::Sync),
-            (0u8..16, 0u8..16).prop_map(|(address, transmitter)| Command::NextTransmitter {
-                address,
-                transmitter
-            }),
+            (0u8..16, 0u8..16).prop_map(|(address, transmitter)| Command::NextTransmitter { address, transmitter }),
             any::<[i16; 6]>().prop_map(Command::ReferenceFrame1),
             any::<[i16; 6]>().prop_map(Command::AngleAlign1),
             any::<[i16; 3]>().prop_map(Command::ReferenceFrame2),
@@ -1035,16 +948,8 @@ mod tests {
     #[test]
     fn orientation_words() {
         let q = rotation_of_angle_words(angle_words(30.0, -10.0, 5.0));
-        assert!(
-            crate::tracker::flock::codec::rotation_angle(q, quat_from_euler_deg(30.0, -10.0, 5.0))
-                < 1e-3
-        );
+        assert!(crate::tracker::flock::codec::rotation_angle(q, quat_from_euler_deg(30.0, -10.0, 5.0)) < 1e-3);
         let q = rotation_of_sin_cos_words(sin_cos_words(120.0, 45.0, -60.0));
-        assert!(
-            crate::tracker::flock::codec::rotation_angle(
-                q,
-                quat_from_euler_deg(120.0, 45.0, -60.0)
-            ) < 1e-3
-        );
+        assert!(crate::tracker::flock::codec::rotation_angle(q, quat_from_euler_deg(120.0, 45.0, -60.0)) < 1e-3);
     }
 }

@@ -41,25 +41,15 @@ impl FlockLexer {
     /// A lexer for records of `layout`, decoded with `codec`, from the receivers at
     /// `receivers` (FBB addresses, strictly ascending, 1–126; exactly one when not in
     /// group mode, since a standalone record carries no address).
-    pub fn new(
-        layout: RecordLayout,
-        codec: Codec,
-        receivers: &[u8],
-    ) -> Result<FlockLexer, TrackerError> {
-        let bad = |why: &str| {
-            Err(TrackerError::Config(format!(
-                "flock receivers {receivers:?}: {why}"
-            )))
-        };
+    pub fn new(layout: RecordLayout, codec: Codec, receivers: &[u8]) -> Result<FlockLexer, TrackerError> {
+        let bad = |why: &str| Err(TrackerError::Config(format!("flock receivers {receivers:?}: {why}")));
         if receivers.is_empty() || receivers.len() > MAX_SENSORS {
             return bad(&format!("need 1 to {MAX_SENSORS} receivers"));
         }
         if !layout.group && receivers.len() != 1 {
             return bad("without group mode the records carry no address, so only one receiver can be told apart");
         }
-        if receivers.iter().any(|a| !(1..=126).contains(a))
-            || receivers.windows(2).any(|w| w[0] >= w[1])
-        {
+        if receivers.iter().any(|a| !(1..=126).contains(a)) || receivers.windows(2).any(|w| w[0] >= w[1]) {
             return bad("addresses must be 1 to 126 and strictly ascending");
         }
         Ok(FlockLexer::build(layout, codec, receivers))
@@ -137,10 +127,7 @@ impl FlockLexer {
         } else {
             (0, self.receivers[0])
         };
-        match self
-            .codec
-            .decode_record(self.layout.format, &self.buf[..self.layout.data_len()])
-        {
+        match self.codec.decode_record(self.layout.format, &self.buf[..self.layout.data_len()]) {
             Some(sample) => Some((index, address, sample)),
             None => self.reject(rec_len),
         }
@@ -237,31 +224,19 @@ mod tests {
     fn record(layout: RecordLayout, p: &Pose, address: u8) -> Vec<u8> {
         let mut out = Vec::new();
         let button = layout.button.then_some(0x10);
-        codec().encode_record(
-            &mut out,
-            layout.format,
-            p,
-            layout.group.then_some(address),
-            button,
-        );
+        codec().encode_record(&mut out, layout.format, p, layout.group.then_some(address), button);
         out
     }
 
     fn sample_of(layout: RecordLayout, bytes: &[u8]) -> Sample {
-        codec()
-            .decode_record(layout.format, &bytes[..layout.data_len()])
-            .unwrap()
+        codec().decode_record(layout.format, &bytes[..layout.data_len()]).unwrap()
     }
 
     fn feed(lx: &mut FlockLexer, bytes: &[u8]) -> Vec<Frame> {
         bytes.iter().filter_map(|&b| lx.push(b)).collect()
     }
 
-    const GROUP: RecordLayout = RecordLayout {
-        format: Format::PositionAngles,
-        button: false,
-        group: true,
-    };
+    const GROUP: RecordLayout = RecordLayout { format: Format::PositionAngles, button: false, group: true };
 
     #[test]
     fn group_frames_in_address_order_with_the_erc_elsewhere() {
@@ -278,19 +253,10 @@ mod tests {
         assert_eq!(f.len(), 3);
         for i in 0..3 {
             assert!(f.samples()[i].valid);
-            assert!(
-                (f.samples()[i].pose.pos - pose(i).pos).length() < 0.001,
-                "sensor {i}"
-            );
+            assert!((f.samples()[i].pose.pos - pose(i).pos).length() < 0.001, "sensor {i}");
         }
         assert!(f.received_ns > 0);
-        assert_eq!(
-            lx.stats(),
-            LexerStats {
-                frames: 1,
-                ..LexerStats::default()
-            }
-        );
+        assert_eq!(lx.stats(), LexerStats { frames: 1, ..LexerStats::default() });
     }
 
     #[test]
@@ -304,14 +270,7 @@ mod tests {
         bytes.extend(record(GROUP, &pose(2), 3));
         let frames = feed(&mut lx, &bytes);
         assert_eq!(frames.len(), 1);
-        assert_eq!(
-            frames[0]
-                .samples()
-                .iter()
-                .map(|s| s.valid)
-                .collect::<Vec<_>>(),
-            [true, false, true]
-        );
+        assert_eq!(frames[0].samples().iter().map(|s| s.valid).collect::<Vec<_>>(), [true, false, true]);
         let st = lx.stats();
         // The record is cut at the stray bit (5 bytes), then the fake record that starts
         // there is cut by the next real one (8 bytes).
@@ -341,31 +300,17 @@ mod tests {
         bytes.extend(record(GROUP, &pose(2), 1));
         let frames = feed(&mut lx, &bytes);
         assert_eq!(frames.len(), 1);
-        assert_eq!(
-            frames[0]
-                .samples()
-                .iter()
-                .map(|s| s.valid)
-                .collect::<Vec<_>>(),
-            [true, true, false]
-        );
+        assert_eq!(frames[0].samples().iter().map(|s| s.valid).collect::<Vec<_>>(), [true, true, false]);
         // The third record is in the frame now in progress.
         let rest = lx.finish_frame().unwrap();
-        assert_eq!(
-            rest.samples().iter().map(|s| s.valid).collect::<Vec<_>>(),
-            [true, false, false]
-        );
+        assert_eq!(rest.samples().iter().map(|s| s.valid).collect::<Vec<_>>(), [true, false, false]);
         assert!(lx.finish_frame().is_none());
         assert_eq!(lx.stats().frames, 2);
     }
 
     #[test]
     fn standalone_records_are_frames() {
-        let layout = RecordLayout {
-            format: Format::PositionQuaternion,
-            button: true,
-            group: false,
-        };
+        let layout = RecordLayout { format: Format::PositionQuaternion, button: true, group: false };
         let mut lx = FlockLexer::new(layout, codec(), &[1]).unwrap();
         let mut bytes = vec![0x00, 0x11]; // noise before the first phasing byte
         bytes.extend(record(layout, &pose(0), 1));
@@ -380,10 +325,7 @@ mod tests {
     #[test]
     fn saturation_is_counted() {
         let mut lx = FlockLexer::new(GROUP, Codec::new(36.0), &[1]).unwrap();
-        let far = Pose {
-            pos: Vec3::new(2.0, 0.0, 0.0),
-            rot: glam::Quat::IDENTITY,
-        };
+        let far = Pose { pos: Vec3::new(2.0, 0.0, 0.0), rot: glam::Quat::IDENTITY };
         let mut out = Vec::new();
         Codec::new(36.0).encode_record(&mut out, GROUP.format, &far, Some(1), None);
         let frames = feed(&mut lx, &out);

@@ -19,15 +19,14 @@ pub mod reply;
 pub mod startup;
 
 pub use codec::{
-    decode_word, encode_record, encode_word, is_saturated_word, Codec, Format, Orientation,
-    QuatConvention, RecordLayout, RecordValues, ScaleDivisor, ANGLE_FULL_SCALE_DEG,
-    FULL_SCALE_ERC_IN, FULL_SCALE_EXTENDED_IN, FULL_SCALE_STANDARD_IN, MAX_RECORD_LEN, PHASING_BIT,
-    WORD_MAX, WORD_MIN,
+    decode_word, encode_record, encode_word, is_saturated_word, Codec, Format, Orientation, QuatConvention,
+    RecordLayout, RecordValues, ScaleDivisor, ANGLE_FULL_SCALE_DEG, FULL_SCALE_ERC_IN, FULL_SCALE_EXTENDED_IN,
+    FULL_SCALE_STANDARD_IN, MAX_RECORD_LEN, PHASING_BIT, WORD_MAX, WORD_MIN,
 };
 pub use command::{
-    angle_words, encode_prefix, measurement_rate_hz, measurement_rate_word,
-    rotation_of_angle_words, rotation_of_sin_cos_words, sin_cos_words, AddressingMode, Command,
-    CommandParser, Hemisphere, Param, PositionScaling, ReportRate, Setting,
+    angle_words, encode_prefix, measurement_rate_hz, measurement_rate_word, rotation_of_angle_words,
+    rotation_of_sin_cos_words, sin_cos_words, AddressingMode, Command, CommandParser, Hemisphere, Param,
+    PositionScaling, ReportRate, Setting,
 };
 pub use lexer::FlockLexer;
 pub use reply::{status, AutoConfig, FlockStatus, ModelId, Reply, ReplyError, UnitStatus};

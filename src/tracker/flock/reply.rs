@@ -25,21 +25,8 @@ impl ModelId {
 
     /// The id as text, trailing spaces and NULs removed, other non-printables as `?`.
     pub fn text(&self) -> String {
-        let end = self
-            .0
-            .iter()
-            .rposition(|&b| b != b' ' && b != 0)
-            .map_or(0, |i| i + 1);
-        self.0[..end]
-            .iter()
-            .map(|&b| {
-                if b.is_ascii_graphic() || b == b' ' {
-                    b as char
-                } else {
-                    '?'
-                }
-            })
-            .collect()
+        let end = self.0.iter().rposition(|&b| b != b' ' && b != 0).map_or(0, |i| i + 1);
+        self.0[..end].iter().map(|&b| if b.is_ascii_graphic() || b == b' ' { b as char } else { '?' }).collect()
     }
 }
 
@@ -102,10 +89,7 @@ pub struct FlockStatus {
 impl FlockStatus {
     /// All units absent.
     pub fn new(mode: AddressingMode) -> FlockStatus {
-        FlockStatus {
-            mode,
-            units: [0; 126],
-        }
+        FlockStatus { mode, units: [0; 126] }
     }
 
     /// The addressing mode (the reply's length).
@@ -116,9 +100,7 @@ impl FlockStatus {
     /// The status of FBB address `address` (absent outside the mode's range).
     pub fn get(&self, address: u8) -> UnitStatus {
         match address {
-            1..=126 if address <= self.mode.max_address() => {
-                UnitStatus(self.units[address as usize - 1])
-            }
+            1..=126 if address <= self.mode.max_address() => UnitStatus(self.units[address as usize - 1]),
             _ => UnitStatus(0),
         }
     }
@@ -132,16 +114,12 @@ impl FlockStatus {
 
     /// Addresses and statuses of the units that are accessible.
     pub fn units(&self) -> impl Iterator<Item = (u8, UnitStatus)> + '_ {
-        (1..=self.mode.max_address())
-            .map(|a| (a, self.get(a)))
-            .filter(|(_, s)| s.accessible())
+        (1..=self.mode.max_address()).map(|a| (a, self.get(a))).filter(|(_, s)| s.accessible())
     }
 
     /// Ascending addresses of accessible, running units with a receiver: the sensors.
     pub fn receivers(&self) -> impl Iterator<Item = u8> + '_ {
-        self.units()
-            .filter(|(_, s)| s.running() && s.has_receiver())
-            .map(|(a, _)| a)
+        self.units().filter(|(_, s)| s.running() && s.has_receiver()).map(|(a, _)| a)
     }
 
     /// The first accessible extended-range controller, if any.
@@ -152,9 +130,7 @@ impl FlockStatus {
 
 impl fmt::Debug for FlockStatus {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_map()
-            .entries(self.units().map(|(a, s)| (a, format!("{:#04x}", s.0))))
-            .finish()
+        f.debug_map().entries(self.units().map(|(a, s)| (a, format!("{:#04x}", s.0)))).finish()
     }
 }
 
@@ -304,9 +280,7 @@ impl Reply {
             Reply::FbbAddress(a) => out.push(a),
             Reply::Hemisphere(h) => out.extend_from_slice(&h.bytes()),
             Reply::GroupMode(on) => out.push(on as u8),
-            Reply::FlockStatus(s) => {
-                out.extend_from_slice(&s.units[..s.mode.max_address() as usize])
-            }
+            Reply::FlockStatus(s) => out.extend_from_slice(&s.units[..s.mode.max_address() as usize]),
             Reply::AutoConfig(c) => {
                 out.push(c.config_mode);
                 out.extend_from_slice(&c.units.to_le_bytes());
@@ -320,40 +294,29 @@ impl Reply {
     pub fn decode(param: Param, mode: AddressingMode, bytes: &[u8]) -> Result<Reply, ReplyError> {
         let want = param.reply_len(mode);
         if bytes.len() != want {
-            return Err(ReplyError::Length {
-                got: bytes.len(),
-                want,
-            });
+            return Err(ReplyError::Length { got: bytes.len(), want });
         }
         let word = u16::from_le_bytes([bytes[0], *bytes.get(1).unwrap_or(&0)]);
         Ok(match param {
             Param::BirdStatus => Reply::BirdStatus(word),
-            Param::SoftwareRevision => Reply::SoftwareRevision {
-                major: bytes[0],
-                minor: bytes[1],
-            },
+            Param::SoftwareRevision => Reply::SoftwareRevision { major: bytes[0], minor: bytes[1] },
             Param::CrystalSpeed => Reply::CrystalSpeed(word),
-            Param::PositionScaling => Reply::PositionScaling(
-                PositionScaling::from_word(word).ok_or(ReplyError::Value(word))?,
-            ),
+            Param::PositionScaling => {
+                Reply::PositionScaling(PositionScaling::from_word(word).ok_or(ReplyError::Value(word))?)
+            }
             Param::Filter => Reply::Filter(word),
             Param::MeasurementRateCount => Reply::MeasurementRateCount(word),
             Param::MeasurementRate => Reply::MeasurementRate(word),
             Param::ErrorCode => Reply::ErrorCode(bytes[0]),
-            Param::ModelId => Reply::ModelId(ModelId(
-                bytes.try_into().map_err(|_| ReplyError::Value(word))?,
-            )),
-            Param::ExpandedError => Reply::ExpandedError {
-                code: bytes[0],
-                address: bytes[1],
-            },
-            Param::AddressingMode => Reply::AddressingMode(
-                AddressingMode::from_byte(bytes[0]).ok_or(ReplyError::Value(bytes[0] as u16))?,
-            ),
+            Param::ModelId => Reply::ModelId(ModelId(bytes.try_into().map_err(|_| ReplyError::Value(word))?)),
+            Param::ExpandedError => Reply::ExpandedError { code: bytes[0], address: bytes[1] },
+            Param::AddressingMode => {
+                Reply::AddressingMode(AddressingMode::from_byte(bytes[0]).ok_or(ReplyError::Value(bytes[0] as u16))?)
+            }
             Param::FbbAddress => Reply::FbbAddress(bytes[0]),
-            Param::Hemisphere => Reply::Hemisphere(
-                Hemisphere::from_bytes(bytes[0], bytes[1]).ok_or(ReplyError::Value(word))?,
-            ),
+            Param::Hemisphere => {
+                Reply::Hemisphere(Hemisphere::from_bytes(bytes[0], bytes[1]).ok_or(ReplyError::Value(word))?)
+            }
             Param::GroupMode => Reply::GroupMode(bytes[0] != 0),
             Param::FlockStatus => {
                 let mut s = FlockStatus::new(mode);
@@ -387,21 +350,14 @@ mod tests {
 
     #[test]
     fn every_reply_round_trips() {
-        for mode in [
-            AddressingMode::Normal,
-            AddressingMode::Expanded,
-            AddressingMode::SuperExpanded,
-        ] {
+        for mode in [AddressingMode::Normal, AddressingMode::Expanded, AddressingMode::SuperExpanded] {
             let mut st = FlockStatus::new(mode);
             st.set(1, UnitStatus(0x80 | 0x40 | 0x10 | 0x01));
             st.set(2, UnitStatus(0x80 | 0x40 | 0x20));
             st.set(mode.max_address(), UnitStatus(0x80 | 0x40 | 0x20));
             let replies = [
                 Reply::BirdStatus(0xD009),
-                Reply::SoftwareRevision {
-                    major: 3,
-                    minor: 71,
-                },
+                Reply::SoftwareRevision { major: 3, minor: 71 },
                 Reply::CrystalSpeed(25),
                 Reply::PositionScaling(PositionScaling::In72),
                 Reply::Filter(2),
@@ -409,10 +365,7 @@ mod tests {
                 Reply::MeasurementRate(25600),
                 Reply::ErrorCode(0),
                 Reply::ModelId(ModelId::ERC),
-                Reply::ExpandedError {
-                    code: 4,
-                    address: 2,
-                },
+                Reply::ExpandedError { code: 4, address: 2 },
                 Reply::AddressingMode(mode),
                 Reply::FbbAddress(1),
                 Reply::Hemisphere(Hemisphere::Upper),

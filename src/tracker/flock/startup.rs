@@ -9,8 +9,7 @@
 
 use super::codec::{Codec, QuatConvention, RecordLayout, ScaleDivisor, FULL_SCALE_ERC_IN};
 use super::command::{
-    encode_prefix, measurement_rate_hz, AddressingMode, Command, Hemisphere, Param, ReportRate,
-    Setting,
+    encode_prefix, measurement_rate_hz, AddressingMode, Command, Hemisphere, Param, ReportRate, Setting,
 };
 use super::lexer::FlockLexer;
 use super::reply::Reply;
@@ -82,19 +81,11 @@ impl FlockSetup {
 
     /// The record layout this setup asks for.
     pub fn layout(&self) -> RecordLayout {
-        RecordLayout {
-            format: self.format,
-            button: self.button,
-            group: self.group,
-        }
+        RecordLayout { format: self.format, button: self.button, group: self.group }
     }
 
     fn codec(&self, full_scale_in: f32) -> Codec {
-        Codec {
-            full_scale_in,
-            divisor: self.scale_divisor,
-            convention: self.quat_convention,
-        }
+        Codec { full_scale_in, divisor: self.scale_divisor, convention: self.quat_convention }
     }
 }
 
@@ -117,15 +108,10 @@ pub struct FlockSession {
 impl FlockSession {
     /// A session without a dialogue (replaying a raw log, tests): the receivers and full
     /// scale are taken as given; the rate is the device's nominal 100 Hz.
-    pub fn assumed(
-        setup: &FlockSetup,
-        receivers: &[u8],
-        full_scale_in: f32,
-    ) -> Result<FlockSession, TrackerError> {
+    pub fn assumed(setup: &FlockSetup, receivers: &[u8], full_scale_in: f32) -> Result<FlockSession, TrackerError> {
         FlockLexer::new(setup.layout(), setup.codec(full_scale_in), receivers)?;
-        let addressing =
-            AddressingMode::for_units(receivers.iter().copied().max().unwrap_or(1) as usize)
-                .unwrap_or(AddressingMode::SuperExpanded);
+        let addressing = AddressingMode::for_units(receivers.iter().copied().max().unwrap_or(1) as usize)
+            .unwrap_or(AddressingMode::SuperExpanded);
         Ok(FlockSession {
             layout: setup.layout(),
             codec: setup.codec(full_scale_in),
@@ -162,11 +148,7 @@ impl FlockSession {
 
     /// The link budget at `baud` for this session.
     pub fn budget(&self, poll_fps: f64, baud: u32) -> Budget {
-        Budget {
-            bytes_per_frame: self.bytes_per_frame(),
-            wire_fps: self.wire_fps(poll_fps),
-            baud,
-        }
+        Budget { bytes_per_frame: self.bytes_per_frame(), wire_fps: self.wire_fps(poll_fps), baud }
     }
 
     /// What to send once per frame when polling: `B` (group mode: every bird answers).
@@ -250,28 +232,16 @@ async fn send(port: &mut Port, bytes: &[u8], waits: &Waits) -> Result<(), Tracke
 }
 
 /// EXAMINE VALUE of `param` on the master; reads and decodes exactly its reply.
-async fn examine(
-    port: &mut Port,
-    param: Param,
-    mode: AddressingMode,
-    waits: &Waits,
-) -> Result<Reply, TrackerError> {
+async fn examine(port: &mut Port, param: Param, mode: AddressingMode, waits: &Waits) -> Result<Reply, TrackerError> {
     let what = format!("EXAMINE {:#04x} ({param:?})", param.number());
     port.send(&Command::Examine(param).to_bytes(None)).await?;
-    let bytes = port
-        .read_exact(param.reply_len(mode), waits.reply_timeout, &what)
-        .await?;
-    Reply::decode(param, mode, &bytes).map_err(|e| TrackerError::BadReply {
-        what,
-        detail: format!("{e} ({bytes:02x?})"),
-    })
+    let bytes = port.read_exact(param.reply_len(mode), waits.reply_timeout, &what).await?;
+    Reply::decode(param, mode, &bytes)
+        .map_err(|e| TrackerError::BadReply { what, detail: format!("{e} ({bytes:02x?})") })
 }
 
 fn unexpected(param: Param, reply: Reply) -> TrackerError {
-    TrackerError::BadReply {
-        what: format!("EXAMINE {param:?}"),
-        detail: format!("decoded as {reply:?}"),
-    }
+    TrackerError::BadReply { what: format!("EXAMINE {param:?}"), detail: format!("decoded as {reply:?}") }
 }
 
 /// Format, hemisphere and button mode for every unit 1..=units (prefixed in `mode`'s
@@ -283,16 +253,9 @@ async fn per_bird(
     mode: AddressingMode,
     waits: &Waits,
 ) -> Result<(), TrackerError> {
-    let commands = [
-        Command::Format(setup.format),
-        Command::Hemisphere(setup.hemisphere),
-        Command::ButtonMode(setup.button),
-    ];
-    let targets: Vec<Option<u8>> = if setup.group {
-        (1..=units as u8).map(Some).collect()
-    } else {
-        vec![None]
-    };
+    let commands =
+        [Command::Format(setup.format), Command::Hemisphere(setup.hemisphere), Command::ButtonMode(setup.button)];
+    let targets: Vec<Option<u8>> = if setup.group { (1..=units as u8).map(Some).collect() } else { vec![None] };
     for target in targets {
         for c in commands {
             let mut bytes = Vec::with_capacity(4);
@@ -336,28 +299,17 @@ pub async fn startup(
     send(port, &Command::Point.to_bytes(None), waits).await?;
     port.drain(waits.flush_quiet).await?;
     if setup.group {
-        send(
-            port,
-            &Command::Change(Setting::AutoConfig(units as u8)).to_bytes(None),
-            waits,
-        )
-        .await?;
+        send(port, &Command::Change(Setting::AutoConfig(units as u8)).to_bytes(None), waits).await?;
         tokio::time::sleep(waits.autoconfig).await;
     }
-    send(
-        port,
-        &Command::Change(Setting::GroupMode(setup.group)).to_bytes(None),
-        waits,
-    )
-    .await?;
+    send(port, &Command::Change(Setting::GroupMode(setup.group)).to_bytes(None), waits).await?;
     per_bird(port, setup, units, AddressingMode::Normal, waits).await?;
     port.drain(waits.flush_quiet).await?;
 
-    let addressing =
-        match examine(port, Param::AddressingMode, AddressingMode::Normal, waits).await? {
-            Reply::AddressingMode(m) => m,
-            r => return Err(unexpected(Param::AddressingMode, r)),
-        };
+    let addressing = match examine(port, Param::AddressingMode, AddressingMode::Normal, waits).await? {
+        Reply::AddressingMode(m) => m,
+        r => return Err(unexpected(Param::AddressingMode, r)),
+    };
     if setup.group && addressing == AddressingMode::SuperExpanded {
         per_bird(port, setup, units, addressing, waits).await?;
         port.drain(waits.flush_quiet).await?;
@@ -400,8 +352,7 @@ pub async fn startup(
         Reply::CrystalSpeed(c) => c,
         r => return Err(unexpected(Param::CrystalSpeed, r)),
     };
-    let measurement_rate_hz = match examine(port, Param::MeasurementRate, addressing, waits).await?
-    {
+    let measurement_rate_hz = match examine(port, Param::MeasurementRate, addressing, waits).await? {
         Reply::MeasurementRate(w) if w > 0 => measurement_rate_hz(w),
         r => return Err(unexpected(Param::MeasurementRate, r)),
     };
@@ -449,22 +400,8 @@ mod tests {
     fn setup_defaults_and_units() {
         let s = FlockSetup::default();
         assert_eq!(s.units_for(15), 16);
-        assert_eq!(
-            FlockSetup {
-                erc: false,
-                ..s.clone()
-            }
-            .units_for(15),
-            15
-        );
-        assert_eq!(
-            FlockSetup {
-                units: 4,
-                ..s.clone()
-            }
-            .units_for(2),
-            4
-        );
+        assert_eq!(FlockSetup { erc: false, ..s.clone() }.units_for(15), 15);
+        assert_eq!(FlockSetup { units: 4, ..s.clone() }.units_for(2), 4);
         assert_eq!(s.layout().len(), 13);
     }
 
@@ -477,26 +414,12 @@ mod tests {
         assert_eq!(s.wire_fps(30.0), 30.0);
         assert_eq!(s.addressing(), AddressingMode::Expanded);
         assert!(s.budget(30.0, 115_200).check().is_ok());
-        let streaming = FlockSession::assumed(
-            &FlockSetup {
-                mode: Mode::Stream,
-                ..setup.clone()
-            },
-            &receivers,
-            144.0,
-        )
-        .unwrap();
+        let streaming =
+            FlockSession::assumed(&FlockSetup { mode: Mode::Stream, ..setup.clone() }, &receivers, 144.0).unwrap();
         assert_eq!(streaming.wire_fps(30.0), 100.0);
-        assert!(
-            streaming.budget(30.0, 115_200).check().is_err(),
-            "15 birds at 100 Hz do not fit"
-        );
+        assert!(streaming.budget(30.0, 115_200).check().is_err(), "15 birds at 100 Hz do not fit");
         let halved = FlockSession::assumed(
-            &FlockSetup {
-                mode: Mode::Stream,
-                report: ReportRate::Every2,
-                ..setup.clone()
-            },
+            &FlockSetup { mode: Mode::Stream, report: ReportRate::Every2, ..setup.clone() },
             &receivers,
             144.0,
         )

@@ -51,19 +51,9 @@ pub struct Filter {
 
 impl Filter {
     /// No filtering: `X0,1,0,0`.
-    pub const OFF: Filter = Filter {
-        sensitivity: 0.0,
-        low: 1.0,
-        high: 0.0,
-        max_rate: 0.0,
-    };
+    pub const OFF: Filter = Filter { sensitivity: 0.0, low: 1.0, high: 0.0, max_rate: 0.0 };
     /// The factory setting of both filters.
-    pub const FACTORY: Filter = Filter {
-        sensitivity: 0.2,
-        low: 0.2,
-        high: 0.8,
-        max_rate: 0.95,
-    };
+    pub const FACTORY: Filter = Filter { sensitivity: 0.2, low: 0.2, high: 0.8, max_rate: 0.95 };
 
     fn values(&self) -> [f32; 4] {
         [self.sensitivity, self.low, self.high, self.max_rate]
@@ -82,15 +72,9 @@ pub enum Command {
     /// `U0` / `U1`.
     Units(LibertyUnits),
     /// `O{n|*},i1,i2,…`.
-    OutputList {
-        station: StationSel,
-        items: ItemList,
-    },
+    OutputList { station: StationSel, items: ItemList },
     /// `H{n|*},x,y,z`: the hemisphere the sensors are in, a vector in tracker axes.
-    Hemisphere {
-        station: StationSel,
-        vector: [f32; 3],
-    },
+    Hemisphere { station: StationSel, vector: [f32; 3] },
     /// `XF,FLow,FHigh,Factor`.
     PositionFilter(Filter),
     /// `YF,FLow,FHigh,Factor`.
@@ -200,26 +184,15 @@ impl Command {
                     *codes.get_mut(n)? = a.trim().parse().ok()?;
                     n += 1;
                 }
-                Command::OutputList {
-                    station,
-                    items: ItemList::from_codes(&codes[..n]).ok()?,
-                }
+                Command::OutputList { station, items: ItemList::from_codes(&codes[..n]).ok()? }
             }
             'H' => {
                 let (station, args) = parse_station(rest)?;
-                Command::Hemisphere {
-                    station,
-                    vector: parse_floats::<3>(args)?,
-                }
+                Command::Hemisphere { station, vector: parse_floats::<3>(args)? }
             }
             'X' | 'Y' => {
                 let [sensitivity, low, high, max_rate] = parse_floats::<4>(rest)?;
-                let f = Filter {
-                    sensitivity,
-                    low,
-                    high,
-                    max_rate,
-                };
+                let f = Filter { sensitivity, low, high, max_rate };
                 if first == 'X' {
                     Command::PositionFilter(f)
                 } else {
@@ -284,12 +257,7 @@ impl Default for CommandParser {
 
 impl CommandParser {
     pub fn new() -> CommandParser {
-        CommandParser {
-            line: [0; LINE_MAX],
-            len: 0,
-            overflow: false,
-            rejected: 0,
-        }
+        CommandParser { line: [0; LINE_MAX], len: 0, overflow: false, rejected: 0 }
     }
 
     /// Feeds one byte; returns the command it completes. `P` at the start of a line is a
@@ -302,11 +270,7 @@ impl CommandParser {
                 if len == 0 && !overflow {
                     return None;
                 }
-                let cmd = if overflow {
-                    None
-                } else {
-                    Command::parse_line(&self.line[..len])
-                };
+                let cmd = if overflow { None } else { Command::parse_line(&self.line[..len]) };
                 if cmd.is_none() {
                     self.rejected += 1;
                 }

@@ -4,8 +4,8 @@
 use super::command::{Command, Filter, OutputFormat, StationSel};
 use super::lexer::LibertyLexer;
 use super::record::{
-    decode_station_map, is_station_map_start, ItemList, LibertyUnits, StationMap, StationSet,
-    MAX_STATIONS, RATE_HZ, STATION_MAP_LEN,
+    decode_station_map, is_station_map_start, ItemList, LibertyUnits, StationMap, StationSet, MAX_STATIONS, RATE_HZ,
+    STATION_MAP_LEN,
 };
 use crate::tracker::budget::Budget;
 use crate::tracker::port::Port;
@@ -58,17 +58,14 @@ impl Default for LibertySetup {
 impl LibertySetup {
     /// The output list, checked.
     pub fn item_list(&self) -> Result<ItemList, TrackerError> {
-        ItemList::from_codes(&self.items)
-            .map_err(|e| TrackerError::Config(format!("Liberty output list: {e}")))
+        ItemList::from_codes(&self.items).map_err(|e| TrackerError::Config(format!("Liberty output list: {e}")))
     }
 
     fn check(&self) -> Result<ItemList, TrackerError> {
         let items = self.item_list()?;
         let h = self.hemisphere;
         if h.iter().any(|v| !v.is_finite()) || h.iter().all(|&v| v == 0.0) {
-            return Err(TrackerError::Config(format!(
-                "Liberty hemisphere {h:?} is not a direction"
-            )));
+            return Err(TrackerError::Config(format!("Liberty hemisphere {h:?} is not a direction")));
         }
         Ok(items)
     }
@@ -111,11 +108,7 @@ impl LibertySession {
 
     /// The link budget of this session at `poll_fps` and `baud`.
     pub fn budget(&self, poll_fps: f64, baud: u32) -> Budget {
-        Budget {
-            bytes_per_frame: self.bytes_per_frame(),
-            wire_fps: self.wire_fps(poll_fps),
-            baud,
-        }
+        Budget { bytes_per_frame: self.bytes_per_frame(), wire_fps: self.wire_fps(poll_fps), baud }
     }
 
     /// What to send for one frame in poll mode: `P`, no CR.
@@ -146,29 +139,18 @@ async fn pause(d: Duration) {
 /// nothing depends on it.
 async fn read_who_am_i(port: &mut Port, waits: &Waits) -> Result<String, TrackerError> {
     let what = "who-am-I (^V)";
-    let first = port
-        .read_until(b"\r\n", WHO_AM_I_LINE_MAX, waits.reply_timeout, what)
-        .await?;
-    let start = first
-        .iter()
-        .position(|b| !b" \t\r\n\0".contains(b))
-        .unwrap_or(first.len());
+    let first = port.read_until(b"\r\n", WHO_AM_I_LINE_MAX, waits.reply_timeout, what).await?;
+    let start = first.iter().position(|b| !b" \t\r\n\0".contains(b)).unwrap_or(first.len());
     let first = &first[start..];
     if first.first() != Some(&b'0') {
         return Err(TrackerError::BadReply {
             what: what.into(),
-            detail: format!(
-                "expected a line starting with '0', got {:?}",
-                String::from_utf8_lossy(first)
-            ),
+            detail: format!("expected a line starting with '0', got {:?}", String::from_utf8_lossy(first)),
         });
     }
     let mut lines = vec![String::from_utf8_lossy(first).trim_end().to_string()];
     while lines.len() < WHO_AM_I_LINES_MAX {
-        match port
-            .read_until(b"\r\n", WHO_AM_I_LINE_MAX, waits.flush_quiet, what)
-            .await
-        {
+        match port.read_until(b"\r\n", WHO_AM_I_LINE_MAX, waits.flush_quiet, what).await {
             Ok(line) => lines.push(String::from_utf8_lossy(&line).trim_end().to_string()),
             Err(TrackerError::Timeout { .. }) | Err(TrackerError::BadReply { .. }) => break,
             Err(e) => return Err(e),
@@ -180,9 +162,7 @@ async fn read_who_am_i(port: &mut Port, waits: &Waits) -> Result<String, Tracker
 /// Reads the binary station map, skipping anything before its header.
 async fn read_station_map(port: &mut Port, waits: &Waits) -> Result<StationMap, TrackerError> {
     let what = "station map (^U0)";
-    let mut buf = port
-        .read_exact(STATION_MAP_LEN, waits.reply_timeout, what)
-        .await?;
+    let mut buf = port.read_exact(STATION_MAP_LEN, waits.reply_timeout, what).await?;
     let mut skipped = 0;
     while !is_station_map_start(&buf) {
         if skipped >= STATION_MAP_SEARCH {
@@ -195,30 +175,18 @@ async fn read_station_map(port: &mut Port, waits: &Waits) -> Result<StationMap, 
         buf.extend(port.read_exact(1, waits.reply_timeout, what).await?);
         skipped += 1;
     }
-    decode_station_map(&buf).map_err(|e| TrackerError::BadReply {
-        what: what.into(),
-        detail: e.to_string(),
-    })
+    decode_station_map(&buf).map_err(|e| TrackerError::BadReply { what: what.into(), detail: e.to_string() })
 }
 
 /// Polls once and checks that every active station's record decodes with the configured
 /// list: a device that holds another output list is caught here, with the numbers, rather
 /// than showing up later as a stream of rejected records.
-async fn test_poll(
-    port: &mut Port,
-    session: &LibertySession,
-    waits: &Waits,
-) -> Result<(), TrackerError> {
+async fn test_poll(port: &mut Port, session: &LibertySession, waits: &Waits) -> Result<(), TrackerError> {
     let what = "test poll (P)";
     port.send(LibertySession::poll_bytes()).await?;
-    let bytes = port
-        .read_exact(session.bytes_per_frame(), waits.reply_timeout, what)
-        .await?;
+    let bytes = port.read_exact(session.bytes_per_frame(), waits.reply_timeout, what).await?;
     let mut lexer = session.lexer();
-    let frame = bytes
-        .iter()
-        .find_map(|&b| lexer.push(b))
-        .or_else(|| lexer.finish_frame());
+    let frame = bytes.iter().find_map(|&b| lexer.push(b)).or_else(|| lexer.finish_frame());
     let stats = lexer.stats();
     match frame {
         Some(f) if f.valid_count() == f.len() => Ok(()),
@@ -280,24 +248,8 @@ pub async fn startup(
         )));
     }
 
-    send(
-        port,
-        Command::OutputList {
-            station: StationSel::All,
-            items,
-        },
-        waits,
-    )
-    .await?;
-    send(
-        port,
-        Command::Hemisphere {
-            station: StationSel::All,
-            vector: setup.hemisphere,
-        },
-        waits,
-    )
-    .await?;
+    send(port, Command::OutputList { station: StationSel::All, items }, waits).await?;
+    send(port, Command::Hemisphere { station: StationSel::All, vector: setup.hemisphere }, waits).await?;
     if let Some(f) = setup.position_filter {
         send(port, Command::PositionFilter(f), waits).await?;
     }

@@ -24,8 +24,7 @@
 //! saturated (`saturated_samples` stays 0).
 
 use super::record::{
-    decode_record, is_record_start, ItemList, LibertyUnits, RecordError, StationSet, MAX_RECORD,
-    MAX_STATIONS,
+    decode_record, is_record_start, ItemList, LibertyUnits, RecordError, StationSet, MAX_RECORD, MAX_STATIONS,
 };
 use crate::frame::{monotonic_ns, Frame, Sample};
 use crate::tracker::{Lexer, LexerStats};
@@ -155,8 +154,7 @@ impl LibertyLexer {
     fn place(&mut self, station: u8, sample: Sample, counter: Option<u32>) -> Option<Frame> {
         let index = self.stations.index_of(station)?;
         let mut out = None;
-        let new_count =
-            matches!((counter, self.frame.device_counter), (Some(c), Some(f)) if c != f);
+        let new_count = matches!((counter, self.frame.device_counter), (Some(c), Some(f)) if c != f);
         if self.in_progress && (station <= self.prev_station || new_count) {
             out = Some(self.take_frame());
         }

@@ -62,9 +62,8 @@ pub use host::{reset, shutdown, startup, LibertySession, LibertySetup};
 pub use lexer::LibertyLexer;
 pub use record::{
     bytes_per_station, decode_ascii_record, decode_record, decode_station_map, encode_ascii_record,
-    encode_ascii_station_map, encode_record, encode_station_map, Header, Item, ItemList,
-    LibertyError, LibertyUnits, Preamble, Record, RecordError, StationMap, StationSet, HEADER_LEN,
-    MAX_ITEMS, MAX_STATIONS, RATE_HZ,
+    encode_ascii_station_map, encode_record, encode_station_map, Header, Item, ItemList, LibertyError, LibertyUnits,
+    Preamble, Record, RecordError, StationMap, StationSet, HEADER_LEN, MAX_ITEMS, MAX_STATIONS, RATE_HZ,
 };
 
 #[cfg(test)]

@@ -125,12 +125,7 @@ impl Item {
 /// Bytes of one station's binary record for an output list given as `O` codes: the header
 /// plus the items. Codes the Liberty does not define count 0 (start-up refuses them).
 pub fn bytes_per_station(items: &[u8]) -> usize {
-    HEADER_LEN
-        + items
-            .iter()
-            .filter_map(|&c| Item::from_code(c))
-            .map(Item::size)
-            .sum::<usize>()
+    HEADER_LEN + items.iter().filter_map(|&c| Item::from_code(c)).map(Item::size).sum::<usize>()
 }
 
 /// Errors of Liberty configuration values (item lists, station numbers).
@@ -156,12 +151,10 @@ pub struct ItemList {
 
 impl ItemList {
     /// The factory default list `O*,2,4,1`: position, Euler, CR LF (34 bytes a record).
-    pub const FACTORY: ItemList =
-        ItemList::from_items_const(&[Item::Position, Item::Euler, Item::CrLf]);
+    pub const FACTORY: ItemList = ItemList::from_items_const(&[Item::Position, Item::Euler, Item::CrLf]);
     /// The daemon's default list `2,4,9`: position, Euler, frame count (36 bytes a record).
     /// The frame count replaces CR LF so that the host can detect lost measurements.
-    pub const DAEMON: ItemList =
-        ItemList::from_items_const(&[Item::Position, Item::Euler, Item::FrameCount]);
+    pub const DAEMON: ItemList = ItemList::from_items_const(&[Item::Position, Item::Euler, Item::FrameCount]);
 
     const fn from_items_const(items: &[Item]) -> ItemList {
         let mut out = [Item::Space; MAX_ITEMS];
@@ -170,10 +163,7 @@ impl ItemList {
             out[i] = items[i];
             i += 1;
         }
-        ItemList {
-            len: items.len() as u8,
-            items: out,
-        }
+        ItemList { len: items.len() as u8, items: out }
     }
 
     /// A list of the given items (1 to [`MAX_ITEMS`]).
@@ -421,8 +411,7 @@ impl StationSet {
     /// The sensor index of a station: its rank among the set's stations in ascending order
     /// (DESIGN.md, Conventions: Sensors).
     pub fn index_of(self, station: u8) -> Option<usize> {
-        self.contains(station)
-            .then(|| (self.0 & ((1u32 << (station - 1)) - 1) as u16).count_ones() as usize)
+        self.contains(station).then(|| (self.0 & ((1u32 << (station - 1)) - 1) as u16).count_ones() as usize)
     }
 
     /// The highest station: its record completes a frame.
@@ -464,15 +453,8 @@ pub struct StationMap {
 /// Appends the binary station map: header `LY`, station 0, command 0x15, error 0,
 /// reserved 0, size 4; then u16 LE detected and u16 LE active bit maps (bit 0 = station 1).
 pub fn encode_station_map(map: &StationMap, out: &mut Vec<u8>) {
-    Header {
-        preamble: Preamble::Liberty,
-        station: 0,
-        command: CMD_STATION_MAP,
-        error: 0,
-        reserved: 0,
-        size: 4,
-    }
-    .write(out);
+    Header { preamble: Preamble::Liberty, station: 0, command: CMD_STATION_MAP, error: 0, reserved: 0, size: 4 }
+        .write(out);
     out.extend_from_slice(&map.detected.bits().to_le_bytes());
     out.extend_from_slice(&map.active.bits().to_le_bytes());
 }
@@ -486,10 +468,7 @@ pub fn is_station_map_start(bytes: &[u8]) -> bool {
 /// Reads a binary station map from the first [`STATION_MAP_LEN`] bytes.
 pub fn decode_station_map(bytes: &[u8]) -> Result<StationMap, RecordError> {
     if bytes.len() < STATION_MAP_LEN {
-        return Err(RecordError::Short {
-            need: STATION_MAP_LEN,
-            got: bytes.len(),
-        });
+        return Err(RecordError::Short { need: STATION_MAP_LEN, got: bytes.len() });
     }
     if !is_station_map_start(bytes) {
         return Err(RecordError::BadHeader);
@@ -499,22 +478,14 @@ pub fn decode_station_map(bytes: &[u8]) -> Result<StationMap, RecordError> {
         return Err(RecordError::DeviceError(h.error));
     }
     let word = |i: usize| u16::from_le_bytes([bytes[i], bytes[i + 1]]);
-    Ok(StationMap {
-        detected: StationSet(word(HEADER_LEN)),
-        active: StationSet(word(HEADER_LEN + 2)),
-    })
+    Ok(StationMap { detected: StationSet(word(HEADER_LEN)), active: StationSet(word(HEADER_LEN + 2)) })
 }
 
 /// Appends the ASCII station map: `00U ` (station 00, the letter of ^U, no error), the
 /// detected and the active bit maps as 4 upper-case hex digits each, separated by a space,
 /// and CR LF: `00U 000F 000F\r\n`.
 pub fn encode_ascii_station_map(map: &StationMap, out: &mut Vec<u8>) {
-    let _ = write!(
-        out,
-        "00U {:04X} {:04X}\r\n",
-        map.detected.bits(),
-        map.active.bits()
-    );
+    let _ = write!(out, "00U {:04X} {:04X}\r\n", map.detected.bits(), map.active.bits());
 }
 
 /// One station's measurement as a record carries it, in the code's units.
@@ -598,26 +569,16 @@ fn direction_cosines(q: Quat) -> [f32; 9] {
 }
 
 fn matrix_from_rows(v: &[f32; 9]) -> Mat3 {
-    Mat3::from_cols(
-        Vec3::new(v[0], v[3], v[6]),
-        Vec3::new(v[1], v[4], v[7]),
-        Vec3::new(v[2], v[5], v[8]),
-    )
+    Mat3::from_cols(Vec3::new(v[0], v[3], v[6]), Vec3::new(v[1], v[4], v[7]), Vec3::new(v[2], v[5], v[8]))
 }
 
 /// The rotation of direction cosines (row-major), if the matrix is a rotation.
 fn quat_from_direction_cosines(v: &[f32; 9], item: u8) -> Result<Quat, RecordError> {
     let m = matrix_from_rows(v);
     let err = m.transpose() * m - Mat3::IDENTITY;
-    let worst = err
-        .to_cols_array()
-        .iter()
-        .fold(0.0f32, |a, e| a.max(e.abs()));
+    let worst = err.to_cols_array().iter().fold(0.0f32, |a, e| a.max(e.abs()));
     if worst > UNIT_TOLERANCE || m.determinant() <= 0.0 {
-        return Err(RecordError::Implausible {
-            item,
-            why: "direction cosines are not a rotation",
-        });
+        return Err(RecordError::Implausible { item, why: "direction cosines are not a rotation" });
     }
     Ok(Quat::from_mat3(&m).normalize())
 }
@@ -625,30 +586,21 @@ fn quat_from_direction_cosines(v: &[f32; 9], item: u8) -> Result<Quat, RecordErr
 fn quat_from_wxyz(v: [f32; 4], item: u8) -> Result<Quat, RecordError> {
     let q = Quat::from_xyzw(v[1], v[2], v[3], v[0]);
     if (q.length() - 1.0).abs() > UNIT_TOLERANCE {
-        return Err(RecordError::Implausible {
-            item,
-            why: "quaternion is not of unit length",
-        });
+        return Err(RecordError::Implausible { item, why: "quaternion is not of unit length" });
     }
     Ok(q.normalize())
 }
 
 fn check_position(p: [f32; 3], item: u8) -> Result<Vec3, RecordError> {
     if p.iter().any(|c| c.abs() > POSITION_LIMIT) {
-        return Err(RecordError::Implausible {
-            item,
-            why: "position out of range",
-        });
+        return Err(RecordError::Implausible { item, why: "position out of range" });
     }
     Ok(Vec3::from(p))
 }
 
 fn quat_from_euler(e: [f32; 3], item: u8) -> Result<Quat, RecordError> {
     if e.iter().any(|a| a.abs() > ANGLE_LIMIT) {
-        return Err(RecordError::Implausible {
-            item,
-            why: "Euler angle out of range",
-        });
+        return Err(RecordError::Implausible { item, why: "Euler angle out of range" });
     }
     Ok(units::quat_from_euler_deg(e[0], e[1], e[2]))
 }
@@ -665,10 +617,7 @@ pub fn encode_record(rec: &Record, items: &ItemList, units: LibertyUnits, out: &
         size: items.payload_len() as u16,
     }
     .write(out);
-    let put = |out: &mut Vec<u8>, vals: &[f32]| {
-        vals.iter()
-            .for_each(|v| out.extend_from_slice(&v.to_le_bytes()))
-    };
+    let put = |out: &mut Vec<u8>, vals: &[f32]| vals.iter().for_each(|v| out.extend_from_slice(&v.to_le_bytes()));
     let pos = rec.pose.pos / units.metres();
     let q = rec.pose.rot;
     for item in items.items() {
@@ -708,12 +657,7 @@ struct PoseBuilder {
 
 impl PoseBuilder {
     fn new(units: LibertyUnits) -> PoseBuilder {
-        PoseBuilder {
-            pose: Pose::IDENTITY,
-            have_pos: false,
-            rot_rank: 0,
-            metres: units.metres(),
-        }
+        PoseBuilder { pose: Pose::IDENTITY, have_pos: false, rot_rank: 0, metres: units.metres() }
     }
 
     /// Adds a position or orientation item's values (`v[..item.size() / 4]`).
@@ -748,12 +692,7 @@ impl PoseBuilder {
 fn is_numeric(item: Item) -> bool {
     matches!(
         item,
-        Item::Position
-            | Item::PositionExt
-            | Item::Euler
-            | Item::EulerExt
-            | Item::DirectionCosines
-            | Item::Quaternion
+        Item::Position | Item::PositionExt | Item::Euler | Item::EulerExt | Item::DirectionCosines | Item::Quaternion
     )
 }
 
@@ -771,17 +710,10 @@ fn le_u32(b: &[u8]) -> u32 {
 ///
 /// Position comes from the first of items 2 and 3; orientation from the best of items
 /// 7, 6, 4/5 ([`Item::Quaternion`] first).
-pub fn decode_record(
-    bytes: &[u8],
-    items: &ItemList,
-    units: LibertyUnits,
-) -> Result<Record, RecordError> {
+pub fn decode_record(bytes: &[u8], items: &ItemList, units: LibertyUnits) -> Result<Record, RecordError> {
     let need = items.record_len();
     if bytes.len() < need {
-        return Err(RecordError::Short {
-            need,
-            got: bytes.len(),
-        });
+        return Err(RecordError::Short { need, got: bytes.len() });
     }
     if !is_record_start(&bytes[..4]) {
         return Err(RecordError::BadHeader);
@@ -789,10 +721,7 @@ pub fn decode_record(
     let h = Header::parse(bytes).ok_or(RecordError::BadHeader)?;
     let expected = items.payload_len();
     if (1..=MAX_PAYLOAD).contains(&(h.size as usize)) && h.size as usize != expected {
-        return Err(RecordError::SizeMismatch {
-            field: h.size,
-            expected,
-        });
+        return Err(RecordError::SizeMismatch { field: h.size, expected });
     }
     if h.error != 0 && h.error != b' ' {
         return Err(RecordError::DeviceError(h.error));
@@ -870,9 +799,7 @@ pub fn encode_ascii_record(rec: &Record, items: &ItemList, units: LibertyUnits, 
             Item::Position => fixed(out, &pos.to_array(), 3),
             Item::Euler => fixed(out, &units::euler_deg_from_quat(q), 3),
             Item::PositionExt => pos.to_array().iter().for_each(|&v| write_ext(out, v)),
-            Item::EulerExt => units::euler_deg_from_quat(q)
-                .iter()
-                .for_each(|&v| write_ext(out, v)),
+            Item::EulerExt => units::euler_deg_from_quat(q).iter().for_each(|&v| write_ext(out, v)),
             Item::DirectionCosines => fixed(out, &direction_cosines(q), 4),
             Item::Quaternion => fixed(out, &[q.w, q.x, q.y, q.z], 4),
             Item::Timestamp => {
@@ -891,11 +818,7 @@ pub fn encode_ascii_record(rec: &Record, items: &ItemList, units: LibertyUnits, 
 /// Decodes one ASCII record as [`encode_ascii_record`] writes it (`text` holds exactly one
 /// record). Numbers are read as whitespace-separated tokens, so field widths do not matter;
 /// the precision is that of the text. For tests and diagnostics: the daemon runs binary.
-pub fn decode_ascii_record(
-    text: &[u8],
-    items: &ItemList,
-    units: LibertyUnits,
-) -> Result<Record, RecordError> {
+pub fn decode_ascii_record(text: &[u8], items: &ItemList, units: LibertyUnits) -> Result<Record, RecordError> {
     if !text.is_ascii() {
         return Err(RecordError::Ascii("not ASCII"));
     }
@@ -905,10 +828,7 @@ pub fn decode_ascii_record(
     }
     let (head, body) = text.split_at(4);
     let hb = head.as_bytes();
-    let station: u8 = head[..2]
-        .trim()
-        .parse()
-        .map_err(|_| RecordError::Ascii("station is not a number"))?;
+    let station: u8 = head[..2].trim().parse().map_err(|_| RecordError::Ascii("station is not a number"))?;
     if !(1..=MAX_STATIONS).contains(&station) || !matches!(hb[2], CMD_CONTINUOUS | CMD_SINGLE) {
         return Err(RecordError::Ascii("bad station or command letter"));
     }
@@ -928,9 +848,7 @@ pub fn decode_ascii_record(
             _ if is_numeric(item) => {
                 let mut v = [0.0f32; 9];
                 for slot in v.iter_mut().take(item.size() / 4) {
-                    *slot = next()?
-                        .parse()
-                        .map_err(|_| RecordError::Ascii("not a number"))?;
+                    *slot = next()?.parse().map_err(|_| RecordError::Ascii("not a number"))?;
                 }
                 pose.add(item, &v)?;
             }
