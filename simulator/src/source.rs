@@ -66,18 +66,23 @@ impl Source for ClipSource {
     }
 }
 
-use buyofu::synthetic::{write_truth, Actor, Performance, Sampler};
+use buyofu::mocap::SiteRig;
+use buyofu::synthetic::{write_truth, Actor, Performance, JOINT_COUNT};
+use glam::Quat;
 use std::path::PathBuf;
 
 /// Frame rate of the recordings the synthetic performer writes (`--write-bvh`, `--truth`).
 pub const WRITTEN_FPS: f32 = 30.0;
 
 /// The built-in performer: `K` actors of different sizes, start places and headings
-/// performing the same kata one after another.
+/// performing the same kata one after another. Sensors sit where the recorded-file rig
+/// puts them ([`SiteRig`]), so that the live stream and the written BVH, imported, agree.
 pub struct Synthetic {
-    /// Each actor's performance and its start time in the pass.
-    acts: Vec<(Performance, f64)>,
-    sampler: Sampler,
+    /// Each actor's performance, its site rig and its start time in the pass.
+    acts: Vec<(Performance, SiteRig, f64)>,
+    local: [Quat; JOINT_COUNT],
+    joints: Vec<Pose>,
+    sites: [Pose; 15],
     total: f64,
 }
 
@@ -89,16 +94,23 @@ impl Synthetic {
         let mut t = 0.0;
         for k in 0..actors {
             let p = Performance::kata(&Actor::preset(k as u32), seed, tempo);
+            let rig = SiteRig::detect(p.skeleton()).context("the synthetic skeleton's sites")?;
             let d = p.duration();
-            acts.push((p, t));
+            acts.push((p, rig, t));
             t += d;
         }
-        Ok(Synthetic { acts, sampler: Sampler::new(), total: t })
+        Ok(Synthetic {
+            acts,
+            local: [Quat::IDENTITY; JOINT_COUNT],
+            joints: vec![Pose::IDENTITY; JOINT_COUNT],
+            sites: [Pose::IDENTITY; 15],
+            total: t,
+        })
     }
 
-    /// The performances, in order.
-    pub fn performances(&self) -> impl Iterator<Item = &Performance> {
-        self.acts.iter().map(|(p, _)| p)
+    /// The performances, in order, with their start times in the pass.
+    pub fn performances(&self) -> impl Iterator<Item = (&Performance, f64)> {
+        self.acts.iter().map(|(p, _, t)| (p, *t))
     }
 
     /// Where actor `k`'s BVH goes for `--write-bvh FILE`: FILE itself for one actor,
@@ -121,7 +133,7 @@ impl Synthetic {
             return Ok(());
         };
         let mut rows_out = Vec::new();
-        for (k, (perf, _)) in self.acts.iter().enumerate() {
+        for (k, (perf, _, _)) in self.acts.iter().enumerate() {
             let path = self.bvh_path(bvh, k);
             buyofu::mocap::bvh::write_file(&perf.clip(WRITTEN_FPS), &path)
                 .with_context(|| format!("writing {}", path.display()))?;
@@ -154,10 +166,40 @@ impl Source for Synthetic {
     }
 
     fn sample(&mut self, t: f64, out: &mut [Pose]) {
-        let i = self.acts.iter().rposition(|(_, start)| *start <= t).unwrap_or(0);
-        let (perf, start) = &self.acts[i];
-        let poses = self.sampler.sample(perf, t - start);
+        let i = self.acts.iter().rposition(|(_, _, start)| *start <= t).unwrap_or(0);
+        let (perf, rig, start) = &self.acts[i];
+        let root = perf.pose_at(t - start, &mut self.local);
+        perf.skeleton().forward(root, &self.local, &mut self.joints);
+        rig.poses_from_joints(&self.joints, &mut self.sites);
         let n = out.len().min(15);
-        out[..n].copy_from_slice(&poses[..n]);
+        out[..n].copy_from_slice(&self.sites[..n]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn synthetic_live_sites_equal_the_written_bvh_read_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let bvh = dir.path().join("kata.bvh");
+        let truth = dir.path().join("truth.tsv");
+        let mut s = Synthetic::new(2, 3, 2.0).unwrap();
+        s.write_outputs(Some(&truth), Some(&bvh)).unwrap();
+        let rows = buyofu::labels::read(&truth).unwrap();
+        assert!(rows.iter().any(|r| r.file.ends_with("kata-a1.bvh")));
+        assert!(rows.iter().all(|r| r.range.is_some() && r.part.is_some() && r.name.contains(" > ")));
+        // Actor 1's frame 40 live and from the file agree.
+        let mut file = ClipSource::bvh(&s.bvh_path(&bvh, 1), None).unwrap();
+        let (_, start) = s.performances().nth(1).unwrap();
+        let t = 40.0 / WRITTEN_FPS as f64;
+        let (mut a, mut b) = ([Pose::IDENTITY; 15], [Pose::IDENTITY; 15]);
+        s.sample(start + t, &mut a);
+        file.sample(t, &mut b);
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x.pos - y.pos).length() < 1e-3, "{:?} vs {:?}", x.pos, y.pos);
+            assert!(x.rot.dot(y.rot).abs() > 0.9999);
+        }
     }
 }

@@ -1,11 +1,12 @@
 //! The kata: a seeded sequence of full-body steps, the same for every actor.
 //!
-//! A kata opens from attention (`MusubiDachi`, hands `Yoi`), performs two or three pairs
-//! of lines — each pair goes out along an axis with a few moves and comes back along it
-//! with the same moves after a 180° turn, as in the Heian/Pinan embusen — turns back to
-//! the front and closes to attention where it started. Moves are the classic
-//! combinations (step-in punch, rising block, knife-hand block in back stance, front
-//! kick and punch, grab and spear-hand, back-fist in horse stance …), each one or two
+//! A kata opens from attention (`MusubiDachi`, hands `Yoi`), performs three pairs of
+//! lines (to either side and to the front, in a seeded order) — each pair goes out along
+//! an axis with two or three moves and comes back along it with the same moves after a
+//! 180° turn, as in the Heian/Pinan embusen — turns back to the front and closes to
+//! attention where it started. Moves are the classic combinations (step-in punch, rising
+//! block, knife-hand block in back or cat stance, outside block, reverse punch, side block,
+//! front kick and punch, grab and spear-hand, back-fist in horse stance …), each one or two
 //! steps. Only the seed chooses moves, sides and timing, so teacher actors and database
 //! actors perform the same names at a given seed.
 
@@ -144,33 +145,59 @@ pub(crate) struct Kata {
     pub steps: Vec<StepSpec>,
 }
 
-/// The combinations a line is made of.
+/// The combinations a line is made of, with their seeded options fixed when the line is
+/// composed, so that the return line repeats the outward one exactly.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Move {
-    OiZuki,
-    AgeUke,
-    ShutoStep,
+    OiZuki {
+        jodan: bool,
+    },
+    AgeUke {
+        look_up: bool,
+    },
+    ShutoStep {
+        nekoashi: bool,
+    },
     SotoUke,
     GyakuZuki,
     YokoUkeGyakuZuki,
     MaeGeriOiZuki,
     TsukamiNukite,
-    KibaUraken,
+    /// Turn right (else left) into horse (else sumo) stance.
+    KibaUraken {
+        right: bool,
+        shiko: bool,
+    },
 }
 
 impl Move {
-    /// Moves and their weights in a line.
-    const CHOICES: [(Move, u32); 9] = [
-        (Move::OiZuki, 3),
-        (Move::AgeUke, 2),
-        (Move::ShutoStep, 2),
-        (Move::SotoUke, 1),
-        (Move::GyakuZuki, 2),
-        (Move::YokoUkeGyakuZuki, 1),
-        (Move::MaeGeriOiZuki, 2),
-        (Move::TsukamiNukite, 1),
-        (Move::KibaUraken, 1),
-    ];
+    /// Weights of the move kinds above, in their order.
+    const WEIGHTS: [u32; 9] = [3, 2, 2, 1, 2, 1, 2, 1, 1];
+
+    /// A move drawn by weight, its options drawn too.
+    fn draw(m: &mut Mix) -> Move {
+        let total: u32 = Move::WEIGHTS.iter().sum();
+        let mut r = m.below(total as usize) as u32;
+        let mut kind = 0;
+        for (i, w) in Move::WEIGHTS.iter().enumerate() {
+            if r < *w {
+                kind = i;
+                break;
+            }
+            r -= w;
+        }
+        match kind {
+            0 => Move::OiZuki { jodan: m.chance(0.3) },
+            1 => Move::AgeUke { look_up: m.chance(0.4) },
+            2 => Move::ShutoStep { nekoashi: m.chance(0.35) },
+            3 => Move::SotoUke,
+            4 => Move::GyakuZuki,
+            5 => Move::YokoUkeGyakuZuki,
+            6 => Move::MaeGeriOiZuki,
+            7 => Move::TsukamiNukite,
+            _ => Move::KibaUraken { right: m.chance(0.5), shiko: m.chance(0.3) },
+        }
+    }
 
     /// Moves performed from a front stance only (they keep the feet where they are).
     fn needs_front_stance(self) -> bool {
@@ -253,30 +280,24 @@ impl Composer {
         matches!(self.now.legs, LegPosture::MigiZenkutsuDachi | LegPosture::HidariZenkutsuDachi)
     }
 
-    fn pick_move(&mut self) -> Move {
-        let total: u32 = Move::CHOICES.iter().map(|c| c.1).sum();
-        let mut r = self.m.below(total as usize) as u32;
-        for (mv, w) in Move::CHOICES {
-            if r < w {
-                return mv;
-            }
-            r -= w;
-        }
-        Move::OiZuki
-    }
-
     /// Turns to face `target` (quarter turns from the start): look, then turn with a block.
+    ///
+    /// A quarter turn steps out towards the new direction with the foot on that side,
+    /// pivoting on the other. A half turn is the kihon turn: both feet pivot where they
+    /// stand, the back foot becoming the front one, turning towards its side; the body stays
+    /// nearly in place, so a line and its return line end where the first began.
     fn turn_to(&mut self, target: i32) {
-        let q = match (target - self.quarters).rem_euclid(4) {
+        let (q, side, support) = match (target - self.quarters).rem_euclid(4) {
             0 => return,
-            1 => 1,
-            3 => -1,
-            _ if self.m.chance(0.5) => 2,
-            _ => -2,
+            1 => (1, Side::Right, Side::Left),
+            3 => (-1, Side::Left, Side::Right),
+            _ => {
+                let back = self.front.other();
+                (if back == Side::Right { 2 } else { -2 }, back, self.front)
+            }
         };
-        let side = if q > 0 { Side::Right } else { Side::Left };
         if self.now.head != muku(side) {
-            self.push(Kind::Look, side.other(), 0, |p| p.head = muku(side));
+            self.push(Kind::Look, support, 0, |p| p.head = muku(side));
         }
         let mut technique = self.m.below(4);
         // The stance must change, or the legs would turn without a posture to show it.
@@ -286,7 +307,7 @@ impl Composer {
             technique = 0;
         }
         let down = self.m.chance(0.3);
-        self.push(Kind::Turn, side.other(), q, |p| {
+        self.push(Kind::Turn, support, q, |p| {
             p.head = if down && technique != 2 { HeadPosture::ShitaMuku } else { HeadPosture::ShomenMuku };
             match technique {
                 2 => {
@@ -322,19 +343,17 @@ impl Composer {
     }
 
     fn perform(&mut self, mv: Move) {
-        let mv = if mv.needs_front_stance() && !self.in_front_stance() { Move::OiZuki } else { mv };
+        let mv = if mv.needs_front_stance() && !self.in_front_stance() { Move::OiZuki { jodan: false } } else { mv };
         let new = self.front.other();
         match mv {
-            Move::OiZuki => {
-                let jodan = self.m.chance(0.3);
+            Move::OiZuki { jodan } => {
                 self.step_in(zenkutsu(new), |p, n, f| {
                     *p.arm_mut(n) = if jodan { ArmPosture::SeikenJodanTsuki } else { ArmPosture::SeikenChudanTsuki };
                     *p.arm_mut(f) = ArmPosture::Hikite;
                     p.trunk = TrunkPosture::Shomen;
                 });
             }
-            Move::AgeUke => {
-                let look_up = self.m.chance(0.4);
+            Move::AgeUke { look_up } => {
                 self.step_in(zenkutsu(new), |p, n, f| {
                     *p.arm_mut(n) = ArmPosture::JodanAgeUke;
                     *p.arm_mut(f) = ArmPosture::Hikite;
@@ -344,8 +363,8 @@ impl Composer {
                     }
                 });
             }
-            Move::ShutoStep => {
-                let legs = if self.m.chance(0.35) { nekoashi(new) } else { kokutsu(new) };
+            Move::ShutoStep { nekoashi: neko } => {
+                let legs = if neko { nekoashi(new) } else { kokutsu(new) };
                 self.step_in(legs, |p, n, f| {
                     *p.arm_mut(n) = ArmPosture::ShutoUke;
                     *p.arm_mut(f) = ArmPosture::ShutoKamae;
@@ -392,7 +411,7 @@ impl Composer {
                     p.trunk = TrunkPosture::MaeKagami;
                 });
             }
-            Move::KibaUraken => self.kiba_uraken(),
+            Move::KibaUraken { right, shiko } => self.kiba_uraken(right, shiko),
         }
     }
 
@@ -408,11 +427,11 @@ impl Composer {
 
     /// Turn sideways into horse stance with a back-fist along the line, then turn back
     /// stepping forward with a reverse punch: no net change of heading.
-    fn kiba_uraken(&mut self) {
-        let q: i8 = if self.m.chance(0.5) { 1 } else { -1 };
+    fn kiba_uraken(&mut self, right: bool, shiko: bool) {
+        let q: i8 = if right { 1 } else { -1 };
         // Turning right puts the line on the body's left.
         let s = if q > 0 { Side::Left } else { Side::Right };
-        let legs = if self.m.chance(0.3) { LegPosture::ShikoDachi } else { LegPosture::KibaDachi };
+        let legs = if shiko { LegPosture::ShikoDachi } else { LegPosture::KibaDachi };
         let f = self.front;
         self.push(Kind::Turn, f, q, |p| {
             p.legs = legs;
@@ -450,10 +469,9 @@ pub(crate) fn compose(seed: u64) -> Kata {
     for i in (1..axes.len()).rev() {
         axes.swap(i, c.m.below(i + 1));
     }
-    let pairs = 2 + c.m.below(2);
-    for &axis in &axes[..pairs] {
+    for &axis in &axes {
         let n = 2 + c.m.below(2);
-        let moves: Vec<Move> = (0..n).map(|_| c.pick_move()).collect();
+        let moves: Vec<Move> = (0..n).map(|_| Move::draw(&mut c.m)).collect();
         for target in [axis, axis + 2] {
             c.turn_to(target);
             for &mv in &moves {
@@ -476,7 +494,7 @@ mod tests {
             let quarters: i32 = k.steps.iter().map(|s| i32::from(s.turn)).sum();
             assert_eq!(quarters.rem_euclid(4), 0, "seed {seed}");
             assert_eq!(k.steps.last().map(|s| s.to), Some(Postures::REST));
-            assert!((20..=45).contains(&k.steps.len()), "seed {seed}: {} steps", k.steps.len());
+            assert!((24..=50).contains(&k.steps.len()), "seed {seed}: {} steps", k.steps.len());
         }
     }
 

@@ -10,7 +10,10 @@
 //! - [`Performance::pose_at`] / [`Sampler::sample`]: the skeleton or the 15 site poses at
 //!   any time, without allocation; [`Performance::clip`]: a whole [`Clip`] at any rate.
 //! - [`Performance::truth`] / [`write_truth`]: the basic motions (`Start > End` per part)
-//!   as frame ranges and as a label file.
+//!   as frame ranges and as a label file. A basic motion is one posture change of one part
+//!   (`Hikite > SeikenChudanTsuki`, posture names in CamelCase motion words, split by
+//!   [`motion_words`]); a part that holds still gets no row, and rows meet in whole-body
+//!   holds.
 //! - [`add_noise`]: sensor noise, for the simulator to apply.
 //!
 //! [`Clip`]: crate::mocap::skeleton::Clip

@@ -8,18 +8,22 @@
 //! poses at any tempo.
 //!
 //! Stepping is foot-planted: while the legs move, the root follows from the support
-//! foot's sole staying where it stood (pivoting with the turn), and the hips sit as high
-//! as keeps the lowest sole point on the floor (Z = 0; the tracker's +Z is down). The
-//! swing foot lifts on a bump that vanishes with its first two derivatives at both ends.
-//! A kata's path is closed (it ends where it began, as kata do) by spreading the small
-//! remainder of the planted path over the stepping steps, with the same ease; a looped
-//! take simply repeats one kata, so sampling it needs only that kata's steps.
+//! foot's mid-foot point staying where it stood (pivoting there with the turn), the support
+//! foot turns flat on the floor, and the hips sit as high as keeps the lowest sole point on
+//! the floor (Z = 0; the tracker's +Z is down). The swing foot lifts on a bump that
+//! vanishes with its first two derivatives at both ends, and is raised further wherever it
+//! would otherwise reach below the support foot. A kata's path is closed (it ends where it
+//! began, as kata do): the seed's kata is the one of several candidates whose planted path
+//! closes best, and the small remainder is spread over the stepping steps in proportion to
+//! their travel, with the same ease (the planted foot slides 2 cm in a typical kata, 5 cm
+//! at worst). A looped take repeats one kata, so sampling it needs only that kata's steps.
 
 use super::actor::{joint, Actor, Body};
-use super::kata::{compose, Postures, Side};
+use super::kata::{compose, Kata, Postures, Side};
 use super::mix::Mix;
 use super::posture::{
-    head_rotations, jitter_legs, left_arm_rotations, leg_rotations, leg_spec, right_arm_rotations, trunk_rotations,
+    frame, head_rotations, jitter_legs, left_arm_rotations, leg_rotations, leg_spec, perpendicular,
+    right_arm_rotations, trunk_rotations,
 };
 use super::truth::{part_rows, Part, Transition, TruthRow};
 use crate::mocap::skeleton::{Clip, Skeleton};
@@ -38,10 +42,14 @@ pub const TEMPO_RANGE: (f64, f64) = (0.05, 20.0);
 const MAX_CYCLES: f64 = 65_536.0;
 
 /// Swing-foot lift at the middle of a step: extra hip and knee flexion (radians).
-const LIFT_HIP: f32 = 0.45;
-const LIFT_KNEE: f32 = 0.9;
-/// A foot whose footprint moves less than this (metres) slides instead of lifting.
+const LIFT_HIP: f32 = 0.15;
+const LIFT_KNEE: f32 = 1.0;
+/// A swing foot whose footprint moves at least this far (metres) gets the nominal lift;
+/// any swing foot is kept clear of the floor.
 const LIFT_MIN_TRAVEL: f32 = 0.05;
+/// Height (metres) by which a swing foot clears the support foot's sole at mid-step; it
+/// scales with the bump, so nothing is asked at the ends.
+const CLEARANCE: f32 = 0.02;
 
 /// The joints each part moves.
 pub fn part_joints(part: Part) -> &'static [usize] {
@@ -91,12 +99,18 @@ struct Step {
     support: Side,
     /// The legs move or the body turns, so the root travels.
     travels: bool,
-    /// World floor position of the support foot's sole centre during the step.
+    /// World floor position of the support foot's mid-foot point during the step.
     plant: Vec2,
+    /// World orientation of the support foot at the start and end of the step: it turns
+    /// from one to the other flat on the floor instead of tilting with the leg above.
+    support_foot: (Quat, Quat),
+    /// The same for the swing foot, so that lifting it raises the whole foot instead of
+    /// tipping its toes down.
+    swing_foot: (Quat, Quat),
     /// Share of the path's closing correction, added with the legs' ease.
     correction: Vec2,
-    /// The swing foot is lifted on its way.
-    lift: bool,
+    /// How high the swing foot is lifted on its way: the bump's scale (0: not at all).
+    lift: f32,
 }
 
 impl Step {
@@ -140,51 +154,25 @@ impl Performance {
     /// The kata of `seed` performed once by `actor` at `tempo` (2 = twice as fast; clamped
     /// to [`TEMPO_RANGE`], 1 if not a number). The step sequence depends on the seed only.
     pub fn kata(actor: &Actor, seed: u64, tempo: f64) -> Performance {
-        Performance::build(actor, seed, tempo, 1)
+        Performance::build(actor, seed, tempo)
     }
 
     /// The kata of `seed` repeated until at least `total_seconds` have passed (whole
     /// katas, at least one): an arbitrarily long take that costs one kata to hold.
     pub fn looped(actor: &Actor, seed: u64, tempo: f64, total_seconds: f64) -> Performance {
-        let mut p = Performance::build(actor, seed, tempo, 1);
+        let mut p = Performance::build(actor, seed, tempo);
         let n = if total_seconds.is_finite() { (total_seconds / p.period).ceil() } else { 1.0 };
         p.cycles = n.clamp(1.0, MAX_CYCLES) as u32;
         p
     }
 
-    fn build(actor: &Actor, seed: u64, tempo: f64, cycles: u32) -> Performance {
+    fn build(actor: &Actor, seed: u64, tempo: f64) -> Performance {
         let tempo = if tempo.is_nan() { 1.0 } else { tempo.clamp(TEMPO_RANGE.0, TEMPO_RANGE.1) };
-        let kata = compose(seed);
+        let kata = closest_kata(seed);
         let body = actor.body();
-        let mut postures = vec![Postures::REST];
-        postures.extend(kata.steps.iter().map(|s| s.to));
+        let postures = postures_of(&kata);
         let keys = resolve_keys(actor, &body, seed, &postures);
-        let mut quarters = 0i32;
-        let mut t = kata.lead_in / tempo;
-        let mut steps = Vec::with_capacity(kata.steps.len());
-        for (k, spec) in kata.steps.iter().enumerate() {
-            let h0 = heading(actor, quarters);
-            quarters += i32::from(spec.turn);
-            let mut moves = [false; 5];
-            for p in Part::ALL {
-                moves[p.index()] = postures[k].name(p) != postures[k + 1].name(p);
-            }
-            let (moving, hold) = (spec.moving / tempo, spec.hold / tempo);
-            steps.push(Step {
-                start: t,
-                moving,
-                hold,
-                windows: spec.kind.windows(),
-                moves,
-                heading: (h0, heading(actor, quarters)),
-                support: spec.support,
-                travels: moves[Part::Legs.index()] || spec.turn != 0,
-                plant: Vec2::ZERO,
-                correction: Vec2::ZERO,
-                lift: false,
-            });
-            t += moving + hold;
-        }
+        let (steps, period) = time_steps(&kata, &postures, actor, tempo);
         let mut perf = Performance {
             actor: *actor,
             body,
@@ -196,8 +184,8 @@ impl Performance {
             postures,
             keys,
             roots: Vec::new(),
-            period: t,
-            cycles,
+            period,
+            cycles: 1,
         };
         perf.plan_path();
         perf
@@ -206,18 +194,8 @@ impl Performance {
     /// Plants the support foot of every travelling step, closes the path, and decides
     /// which steps lift the swing foot.
     fn plan_path(&mut self) {
-        let n = self.steps.len();
-        let centre = |key: &Key, side| sole_centre(&self.body, key, side);
-        let mut natural = Vec::with_capacity(n);
-        for (k, s) in self.steps.iter().enumerate() {
-            let d = if s.travels {
-                turn2(s.heading.0, centre(&self.keys[k], s.support))
-                    - turn2(s.heading.1, centre(&self.keys[k + 1], s.support))
-            } else {
-                Vec2::ZERO
-            };
-            natural.push(d);
-        }
+        let centre = |key: &Key, side| plant_point(&self.body, key, side);
+        let natural = natural_path(&self.body, &self.steps, &self.keys);
         let residual: Vec2 = natural.iter().copied().sum();
         let weight: f32 = natural.iter().map(|d| d.length()).sum();
         let mut roots = vec![self.actor.start];
@@ -225,14 +203,24 @@ impl Performance {
             let here = roots[k];
             if s.travels {
                 s.plant = here + turn2(s.heading.0, centre(&self.keys[k], s.support));
+                s.support_foot = (
+                    yaw(s.heading.0) * foot_rotation(&self.keys[k], s.support),
+                    yaw(s.heading.1) * foot_rotation(&self.keys[k + 1], s.support),
+                );
                 if weight > 0.0 {
                     s.correction = -residual * (natural[k].length() / weight);
                 }
                 let swing = s.support.other();
+                s.swing_foot = (
+                    yaw(s.heading.0) * foot_rotation(&self.keys[k], swing),
+                    yaw(s.heading.1) * foot_rotation(&self.keys[k + 1], swing),
+                );
                 let next = here + natural[k] + s.correction;
                 let from = here + turn2(s.heading.0, centre(&self.keys[k], swing));
                 let to = next + turn2(s.heading.1, centre(&self.keys[k + 1], swing));
-                s.lift = from.distance(to) > LIFT_MIN_TRAVEL;
+                if from.distance(to) > LIFT_MIN_TRAVEL {
+                    s.lift = 1.0;
+                }
                 roots.push(next);
             } else {
                 roots.push(here);
@@ -332,13 +320,9 @@ impl Performance {
         let legs = Part::Legs.index();
         let u = step.phase(legs, t);
         let s = ease(u) as f32;
-        if step.lift {
-            lift(local, step.support.other(), bump(u) as f32);
-        }
-        let h = step.heading.0 + (step.heading.1 - step.heading.0) * s;
-        local[joint::HIPS] = yaw(h);
+        let h = legs_between(&self.body, step, u, local);
         let xy = if step.travels {
-            step.plant - turn2(h, sole_centre(&self.body, local, step.support)) + step.correction * s
+            step.plant - turn2(h, plant_point(&self.body, local, step.support)) + step.correction * s
         } else {
             self.roots[k - 1]
         };
@@ -406,8 +390,12 @@ impl Performance {
         out
     }
 
-    /// The ground truth at `fps`: one row per basic motion of each part (see
-    /// [`super::truth`] for where boundaries go), sorted by start frame then part.
+    /// The ground truth at `fps`, sorted by start frame then part: one row per basic motion,
+    /// that is per transition of a part from one posture to another, named `Start > End`.
+    /// A part holding its posture through a step gets no row. Each part's rows tile the
+    /// take (first from frame 0, last to [`Performance::frames`]); consecutive rows meet in
+    /// the middle of a whole-body hold (every site still), the one nearest to the middle of
+    /// the part's own still interval, so every boundary is a speed minimum.
     pub fn truth(&self, fps: f32) -> Vec<TruthRow> {
         let frames = self.frames(fps);
         let mut rows = Vec::new();
@@ -437,9 +425,161 @@ impl Performance {
     }
 }
 
+/// Candidate katas tried per seed for the one whose planted path closes best.
+const CANDIDATES: u64 = 16;
+
+/// The kata of a seed: of several composed from it, the one whose planted path, walked by a
+/// reference body without variation, ends nearest to where it began. Lines that go out and
+/// come back cancel by themselves; turns to a new axis and the side that leads do not, and
+/// what is left must be made up by sliding the feet. Choosing on a reference body keeps the
+/// step sequence the same for every actor (stances scale with leg length, so the remainder
+/// scales too).
+fn closest_kata(seed: u64) -> Kata {
+    let reference = Actor::standard(1.70);
+    let body = reference.body();
+    let miss = |kata: &Kata| {
+        let postures = postures_of(kata);
+        let keys = resolve_keys(&reference, &body, 0, &postures);
+        let (steps, _) = time_steps(kata, &postures, &reference, 1.0);
+        natural_path(&body, &steps, &keys).iter().copied().sum::<Vec2>().length()
+    };
+    let mut best = compose(seed);
+    let mut best_miss = miss(&best);
+    for i in 1..CANDIDATES {
+        let kata = compose(Mix::keyed(seed, i, 0x00c1_05ed).next_u64());
+        let m = miss(&kata);
+        if m < best_miss {
+            (best, best_miss) = (kata, m);
+        }
+    }
+    best
+}
+
+/// Postures at every step boundary: the start, then the end of each step.
+fn postures_of(kata: &Kata) -> Vec<Postures> {
+    let mut postures = vec![Postures::REST];
+    postures.extend(kata.steps.iter().map(|s| s.to));
+    postures
+}
+
+/// The steps of a kata timed at `tempo` for an actor's start heading, and the kata's
+/// duration; planting is left to [`Performance::plan_path`].
+fn time_steps(kata: &Kata, postures: &[Postures], actor: &Actor, tempo: f64) -> (Vec<Step>, f64) {
+    let mut quarters = 0i32;
+    let mut t = kata.lead_in / tempo;
+    let mut steps = Vec::with_capacity(kata.steps.len());
+    for (k, spec) in kata.steps.iter().enumerate() {
+        let h0 = heading(actor, quarters);
+        quarters += i32::from(spec.turn);
+        let mut moves = [false; 5];
+        for p in Part::ALL {
+            moves[p.index()] = postures[k].name(p) != postures[k + 1].name(p);
+        }
+        let (moving, hold) = (spec.moving / tempo, spec.hold / tempo);
+        steps.push(Step {
+            start: t,
+            moving,
+            hold,
+            windows: spec.kind.windows(),
+            moves,
+            heading: (h0, heading(actor, quarters)),
+            support: spec.support,
+            travels: moves[Part::Legs.index()] || spec.turn != 0,
+            plant: Vec2::ZERO,
+            support_foot: (Quat::IDENTITY, Quat::IDENTITY),
+            swing_foot: (Quat::IDENTITY, Quat::IDENTITY),
+            correction: Vec2::ZERO,
+            lift: 0.0,
+        });
+        t += moving + hold;
+    }
+    (steps, t)
+}
+
+/// The root's displacement over each step with the support foot planted (zero for steps
+/// that do not travel).
+fn natural_path(body: &Body, steps: &[Step], keys: &[Key]) -> Vec<Vec2> {
+    let centre = |key: &Key, side| plant_point(body, key, side);
+    steps
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            if s.travels {
+                turn2(s.heading.0, centre(&keys[k], s.support)) - turn2(s.heading.1, centre(&keys[k + 1], s.support))
+            } else {
+                Vec2::ZERO
+            }
+        })
+        .collect()
+}
+
 /// Heading after `quarters` quarter turns from the actor's start heading.
 fn heading(actor: &Actor, quarters: i32) -> f32 {
     (f64::from(actor.heading) + f64::from(quarters) * std::f64::consts::FRAC_PI_2) as f32
+}
+
+/// Finishes the legs of a travelling step at raw phase `u` (their joints already
+/// interpolated): lifts the swing foot, sets the heading, keeps the support foot turning
+/// flat on the floor and the swing foot above it. Returns the heading.
+fn legs_between(body: &Body, step: &Step, u: f64, local: &mut Key) -> f32 {
+    let s = ease(u) as f32;
+    let b = bump(u) as f32;
+    let swing = step.support.other();
+    if step.lift > 0.0 {
+        lift(local, swing, step.lift * b);
+    }
+    let h = step.heading.0 + (step.heading.1 - step.heading.0) * s;
+    local[joint::HIPS] = yaw(h);
+    if step.travels {
+        let foot = step.support_foot.0.slerp(step.support_foot.1, s);
+        set_foot(local, step.support, yaw(h).inverse() * foot);
+        let foot = step.swing_foot.0.slerp(step.swing_foot.1, s);
+        set_foot(local, swing, yaw(h).inverse() * foot);
+        keep_clear(body, local, swing, step.support, CLEARANCE * b);
+    }
+    h
+}
+
+/// Lowest point (largest z) of a foot's sole relative to the pelvis.
+fn sole_low(body: &Body, local: &Key, side: Side) -> f32 {
+    let [heel, toe] = sole_points(body, local, side);
+    heel.z.max(toe.z)
+}
+
+/// Keeps the swing foot's sole `clearance` above the support foot's: otherwise a straight
+/// back leg swinging under the hips would reach below the floor and push the body (and the
+/// planted foot) up. Raises the ankle straight up by exactly the overshoot (the foot keeps
+/// its orientation), so the correction is continuous and vanishes when the foot is clear.
+fn keep_clear(body: &Body, local: &mut Key, swing: Side, support: Side, clearance: f32) {
+    let over = sole_low(body, local, swing) - (sole_low(body, local, support) - clearance);
+    if over > 0.0 {
+        raise_ankle(body, local, swing, over);
+    }
+}
+
+/// Two-bone inverse kinematics moving one ankle up by `rise` (pelvis frame) in the leg's
+/// own plane of flexion, keeping the foot's orientation. With `rise` 0 it returns the leg
+/// unchanged: the interpolated leg is planar (the knee turns about the thigh's +Y only).
+fn raise_ankle(body: &Body, local: &mut Key, side: Side, rise: f32) {
+    let (thigh, shin, foot) = leg(side);
+    let (t, s) = (body.thigh, body.shin);
+    let hip = body.offset(thigh);
+    let foot_now = foot_rotation(local, side);
+    let knee_at = hip + local[thigh] * body.offset(shin);
+    let ankle = knee_at + local[thigh] * local[shin] * body.offset(foot);
+    let v = ankle - Vec3::new(0.0, 0.0, rise) - hip;
+    let d = v.length().clamp(1e-4, (t + s) * 0.9999);
+    let dir = v / v.length().max(1e-6);
+    let knee = std::f32::consts::PI - ((t * t + s * s - d * d) / (2.0 * t * s)).clamp(-1.0, 1.0).acos();
+    let at_hip = ((t * t + d * d - s * s) / (2.0 * t * d)).clamp(-1.0, 1.0).acos();
+    let kneecap = local[thigh] * Vec3::X;
+    let front = perpendicular(kneecap, dir).unwrap_or(kneecap);
+    let thigh_dir = dir * at_hip.cos() + front * at_hip.sin();
+    let shin_dir = (dir * d - thigh_dir * t) / s;
+    let cap = perpendicular(-shin_dir, thigh_dir).filter(|_| knee > 1e-3).unwrap_or(front);
+    local[thigh] = frame(cap, thigh_dir);
+    local[shin] = Quat::from_rotation_y(-knee);
+    set_foot(local, side, foot_now);
 }
 
 /// Adds the swing leg's lift: extra hip flexion (thigh forward, in the pelvis frame) and
@@ -456,11 +596,7 @@ fn lift(local: &mut Key, swing: Side, b: f32) {
 /// Heel and toe sole points of one foot relative to the pelvis, in the pelvis's heading
 /// frame (the `Hips` rotation left out). Walks the leg chain by hand: no buffers.
 fn sole_points(body: &Body, local: &Key, side: Side) -> [Vec3; 2] {
-    use joint::*;
-    let (thigh, shin, foot) = match side {
-        Side::Right => (RIGHT_THIGH, RIGHT_SHIN, RIGHT_FOOT),
-        Side::Left => (LEFT_THIGH, LEFT_SHIN, LEFT_FOOT),
-    };
+    let (thigh, shin, foot) = leg(side);
     let r_thigh = local[thigh];
     let knee = body.offset(thigh) + r_thigh * body.offset(shin);
     let r_shin = r_thigh * local[shin];
@@ -469,11 +605,34 @@ fn sole_points(body: &Body, local: &Key, side: Side) -> [Vec3; 2] {
     [ankle + r_foot * Vec3::new(-body.heel, 0.0, body.ankle), ankle + r_foot * Vec3::new(body.foot, 0.0, body.ankle)]
 }
 
-/// Floor position of the centre of a foot's sole relative to the pelvis (heading frame).
-fn sole_centre(body: &Body, local: &Key, side: Side) -> Vec2 {
+/// Joint indices of one leg: thigh, shin, foot.
+fn leg(side: Side) -> (usize, usize, usize) {
+    match side {
+        Side::Right => (joint::RIGHT_THIGH, joint::RIGHT_SHIN, joint::RIGHT_FOOT),
+        Side::Left => (joint::LEFT_THIGH, joint::LEFT_SHIN, joint::LEFT_FOOT),
+    }
+}
+
+/// Floor position, relative to the pelvis (heading frame), of a foot's mid-foot point
+/// (under the foot sensor, near the ball of the foot): the point a planted foot keeps
+/// still and pivots about, as a karateka turns on the ball of the foot.
+fn plant_point(body: &Body, local: &Key, side: Side) -> Vec2 {
     let [heel, toe] = sole_points(body, local, side);
-    let c = 0.5 * (heel + toe);
-    Vec2::new(c.x, c.y)
+    let ankle = heel - foot_rotation(local, side) * Vec3::new(-body.heel, 0.0, body.ankle);
+    let mid = 0.5 * (ankle + toe);
+    Vec2::new(mid.x, mid.y)
+}
+
+/// A foot's orientation in the pelvis frame (heading left out).
+fn foot_rotation(local: &Key, side: Side) -> Quat {
+    let (thigh, shin, foot) = leg(side);
+    local[thigh] * local[shin] * local[foot]
+}
+
+/// Sets the ankle so that the foot has orientation `foot` in the pelvis frame.
+fn set_foot(local: &mut Key, side: Side, foot: Quat) {
+    let (thigh, shin, f) = leg(side);
+    local[f] = ((local[thigh] * local[shin]).inverse() * foot).normalize();
 }
 
 /// Whether a posture is one of attention's: those get the actor's lasting deviation only,

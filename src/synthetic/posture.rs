@@ -250,12 +250,12 @@ fn direction((az, el): (f32, f32)) -> Vec3 {
 }
 
 /// The unit component of `v` perpendicular to the unit `axis`, if there is one.
-fn perpendicular(v: Vec3, axis: Vec3) -> Option<Vec3> {
+pub(crate) fn perpendicular(v: Vec3, axis: Vec3) -> Option<Vec3> {
     (v - axis * v.dot(axis)).try_normalize()
 }
 
 /// The rotation taking +Z to `z` and +X to `x` (orthonormal).
-fn frame(x: Vec3, z: Vec3) -> Quat {
+pub(crate) fn frame(x: Vec3, z: Vec3) -> Quat {
     Quat::from_mat3(&Mat3::from_cols(x, z.cross(x), z)).normalize()
 }
 

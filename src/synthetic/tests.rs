@@ -422,14 +422,13 @@ fn variation_changes_angles_but_not_names() {
 }
 
 #[test]
-fn feet_never_sink_and_the_support_foot_stays_put() {
+fn feet_never_sink() {
     let a = Actor::preset(1);
     let body = a.body();
     let perf = Performance::kata(&a, 13, 1.0);
     let clip = perf.clip(60.0);
     assert_eq!(clip.frames(), perf.frames(60.0));
     let mut joints = vec![Pose::IDENTITY; JOINT_COUNT];
-    let mut highest_low = 0.0f32;
     for k in 0..clip.frames() {
         clip.forward(k, &mut joints);
         let mut lowest = f32::MIN;
@@ -438,22 +437,37 @@ fn feet_never_sink_and_the_support_foot_stays_put() {
             lowest = lowest.max(heel.z.max(joints[toe].pos.z));
         }
         assert!(lowest.abs() < 1e-4, "frame {k}: lowest sole point at z = {lowest}");
-        highest_low = highest_low.max(lowest);
     }
-    // Over each stepping step, the sole of the foot that stays slides only a little.
-    let fps = 60.0;
-    for step in 0..perf.step_count() {
-        let Some((s, e)) = perf.movement_window(0, step, Part::Legs) else { continue };
-        let foot_path = |f: Site| {
-            let start = site(&sites_at(&perf, s), f).pos;
-            (0..=20)
-                .map(|i| site(&sites_at(&perf, s + (e - s) * f64::from(i) / 20.0), f).pos.distance(start))
-                .fold(0.0f32, f32::max)
-        };
-        let least = foot_path(Site::RightFoot).min(foot_path(Site::LeftFoot));
-        assert!(least < 0.12, "step {step}: both feet travel ({least} m)");
+}
+
+#[test]
+fn the_support_foot_stays_put_while_stepping() {
+    // Over each stepping step the foot that stays slides only by its share of the path's
+    // closing correction (a few centimetres at most) and turns flat on the floor: it tilts
+    // no more than it does at the step's ends.
+    let tilt = |p: &Pose| (p.rot * Vec3::Z).angle_between(Vec3::Z);
+    for (k, seed) in [(1u32, 13u64), (0, 0), (2, 5), (3, 29)] {
+        let perf = Performance::kata(&Actor::preset(k), seed, 1.0);
+        let mut worst = 0.0f32;
+        for step in 0..perf.step_count() {
+            let Some((s, e)) = perf.movement_window(0, step, Part::Legs) else {
+                continue;
+            };
+            let path: Vec<[Pose; 15]> = (0..=20).map(|i| sites_at(&perf, s + (e - s) * f64::from(i) / 20.0)).collect();
+            let slide = |f: Site| {
+                let start = site(&path[0], f).pos;
+                path.iter().map(|p| site(p, f).pos.distance(start)).fold(0.0f32, f32::max)
+            };
+            let planted = if slide(Site::RightFoot) < slide(Site::LeftFoot) { Site::RightFoot } else { Site::LeftFoot };
+            worst = worst.max(slide(planted));
+            let ends = tilt(&site(&path[0], planted)).max(tilt(&site(&path[20], planted)));
+            for p in &path {
+                let t = tilt(&site(p, planted));
+                assert!(t <= ends + 2f32.to_radians(), "preset {k} seed {seed} step {step}: planted foot tilts {t}");
+            }
+        }
+        assert!(worst < 0.06, "preset {k} seed {seed}: the planted foot slides {worst} m");
     }
-    let _ = fps;
 }
 
 #[test]
@@ -555,7 +569,9 @@ fn movements_start_and_end_at_rest() {
     let mut checked = 0;
     for step in 0..perf.step_count() {
         for part in Part::ALL {
-            let Some((s, e)) = perf.movement_window(0, step, part) else { continue };
+            let Some((s, e)) = perf.movement_window(0, step, part) else {
+                continue;
+            };
             let speed = |u: f64| {
                 let t = s + u * (e - s);
                 let (a, b) = (sites_at(&perf, t - 1e-3), sites_at(&perf, t + 1e-3));

@@ -10,56 +10,9 @@
 //! is a speed minimum (zero) of every site, and a detector based on minima of a part's
 //! speed can find it.
 
-use std::fmt;
 use std::io::{self, Write};
-use std::str::FromStr;
 
-/// The five parts of the method, in DESIGN.md's order.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Part {
-    Head,
-    RightArm,
-    LeftArm,
-    Trunk,
-    Legs,
-}
-
-impl Part {
-    pub const ALL: [Part; 5] = [Part::Head, Part::RightArm, Part::LeftArm, Part::Trunk, Part::Legs];
-
-    /// The name used in configuration and label files (`right_arm` …).
-    pub fn name(self) -> &'static str {
-        match self {
-            Part::Head => "head",
-            Part::RightArm => "right_arm",
-            Part::LeftArm => "left_arm",
-            Part::Trunk => "trunk",
-            Part::Legs => "legs",
-        }
-    }
-
-    /// Position in [`Part::ALL`].
-    pub fn index(self) -> usize {
-        self as usize
-    }
-}
-
-impl fmt::Display for Part {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-#[derive(Debug, thiserror::Error, PartialEq, Eq)]
-#[error("unknown part '{0}' (known: head, right_arm, left_arm, trunk, legs)")]
-pub struct UnknownPart(pub String);
-
-impl FromStr for Part {
-    type Err = UnknownPart;
-    fn from_str(s: &str) -> Result<Part, UnknownPart> {
-        Part::ALL.iter().copied().find(|p| p.name() == s).ok_or_else(|| UnknownPart(s.to_string()))
-    }
-}
+pub use crate::part::{Part, UnknownPart};
 
 /// One basic motion of one part: frames `start..end` (end exclusive) at the rate the rows
 /// were made for.
