@@ -95,8 +95,10 @@ impl LinkConfig {
     }
 }
 
-/// What the link tells the pipeline.
+/// What the link tells the pipeline. Frames travel by value: boxing them would allocate
+/// per frame on the real-time path.
 #[derive(Clone, Debug, PartialEq)]
+#[allow(clippy::large_enum_variant)]
 pub enum LinkEvent {
     Frame(Frame),
     Device(DeviceNotice),

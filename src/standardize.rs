@@ -150,6 +150,17 @@ impl Calibration {
         Ok(cal)
     }
 
+    /// Calibration of a recording: lengths and the body's front from the skeleton's rest
+    /// pose (limbs straight), the floor from the feet of the first frame (the take's own
+    /// world, where the rest pose does not stand). Poses per site, tracker frame.
+    pub fn from_rest_and_first(rest: &[Pose; 15], first: &[Pose; 15]) -> Result<Calibration, StandardizeError> {
+        let mut cal = Calibration::from_pose(|s| Some(rest[s as usize]))?;
+        // Waist height stays the rest pose's (standing straight, from its own floor).
+        let foot = |s: Site| to_world_up(first[s as usize]).pos.z;
+        cal.floor_z = 0.5 * (foot(Site::RightFoot) + foot(Site::LeftFoot));
+        Ok(cal)
+    }
+
     /// Calibration from the average of several frames of a still reference pose.
     pub fn from_frames(frames: &[Frame], sites: &SiteMap) -> Result<Calibration, StandardizeError> {
         let mean = |s: Site| -> Option<Pose> {
@@ -181,15 +192,9 @@ pub struct StdSample {
 }
 
 /// A standardized frame: one sample per site (indexed by `Site as usize`).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
 pub struct StdFrame {
     pub samples: [StdSample; 15],
-}
-
-impl Default for StdFrame {
-    fn default() -> Self {
-        StdFrame { samples: [StdSample::default(); 15] }
-    }
 }
 
 impl StdFrame {

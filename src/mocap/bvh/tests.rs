@@ -264,7 +264,7 @@ fn suit_file() -> String {
     }
     let frame = |z: f32| {
         let mut v = vec![0.0, 95.0, z, -90.0, 0.0, 0.0];
-        v.extend(std::iter::repeat(0.0).take(48));
+        v.extend(std::iter::repeat_n(0.0, 48));
         v.iter().map(|x: &f32| x.to_string()).collect::<Vec<_>>().join(" ")
     };
     format!("{out}Frames: 2\nFrame Time: 0.01\n\n{}\n{}\n", frame(0.0), frame(10.0))
