@@ -24,6 +24,7 @@ pub mod link;
 pub mod mocap;
 pub mod part;
 pub mod rawlog;
+pub mod recording;
 pub mod site;
 pub mod standardize;
 pub mod store;
