@@ -18,13 +18,18 @@
 //! - [`time`]: UTC timestamps.
 
 pub mod frame;
+pub mod import;
+pub mod ingest;
 pub mod key;
 pub mod labels;
 pub mod link;
 pub mod mocap;
 pub mod part;
+pub mod pipeline;
 pub mod rawlog;
 pub mod recording;
+pub mod rekey;
+pub mod segment;
 pub mod site;
 pub mod standardize;
 pub mod store;

@@ -185,6 +185,8 @@ pub(crate) struct Block {
     dirty_since: Option<Instant>,
     /// Set when the take was ended; appends are refused after.
     ended: Option<TakeState>,
+    /// One past the last seq written to sled (flushed or not).
+    written: u64,
 }
 
 impl Block {
@@ -201,6 +203,7 @@ impl Block {
         tree.insert(block_key(self.take, self.first_seq), &self.buf[..]).map_err(|e| {
             StoreError::sled(e, format_args!("writing frames {}.. of take {}", self.first_seq, self.take))
         })?;
+        self.written = self.next_seq;
         Ok(())
     }
 
@@ -247,6 +250,7 @@ impl Store {
             recorded: rec.frames,
             dirty_since: None,
             ended: None,
+            written: 0,
         }));
         writers.insert(take, block.clone());
         Ok(FrameWriter { store: self.clone(), take, block })
@@ -306,6 +310,13 @@ impl FrameWriter {
     /// The seq the next frame would continue the block with.
     pub fn next_seq(&self) -> u64 {
         lock(&self.block).next_seq
+    }
+
+    /// Every frame before this seq is in sled (readable; durable after the next flush):
+    /// what is derived from frames is stored only once they are written, raw first.
+    pub fn written_through(&self) -> u64 {
+        let b = lock(&self.block);
+        b.written.max(if b.count == 0 { b.next_seq } else { b.first_seq })
     }
 
     /// Frames appended to the take so far (stored ones included).

@@ -2,6 +2,7 @@
 
 mod bench;
 mod monitor;
+mod offline;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -17,6 +18,12 @@ struct Cli {
 enum Command {
     /// Check the rig: decode and print frames from a tracker (like gpsd's gpsmon).
     Monitor(monitor::Args),
+    /// Import BVH or ASF/AMC files into a database (offline: no daemon on it).
+    Import(offline::ImportArgs),
+    /// List the basic motions of a database (offline).
+    Motions(offline::MotionsArgs),
+    /// Recompute every key from the raw frames with new n and m (offline).
+    Rekey(offline::RekeyArgs),
     /// Benchmarks, reported as ratios to a baseline measured in the same run.
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -30,6 +37,9 @@ fn main() -> ExitCode {
         .init();
     let result = match cli.command {
         Command::Monitor(a) => monitor::run(a),
+        Command::Import(a) => offline::import(a),
+        Command::Motions(a) => offline::motions(a),
+        Command::Rekey(a) => offline::rekey(a),
         Command::Bench(b) => bench::run(b),
     };
     match result {
