@@ -25,6 +25,7 @@ pub mod labels;
 pub mod link;
 pub mod mocap;
 pub mod part;
+pub mod pattern;
 pub mod pipeline;
 pub mod rawlog;
 pub mod recording;
