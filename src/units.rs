@@ -28,6 +28,34 @@ pub fn quat_from_euler_deg(azimuth: f32, elevation: f32, roll: f32) -> Quat {
     quat_from_euler(azimuth.to_radians(), elevation.to_radians(), roll.to_radians())
 }
 
+/// [`quat_from_euler`] from the sines and cosines `(sin, cos)` of the *half* angles.
+///
+/// The same arithmetic as glam's intrinsic Z-Y-X path, operation for operation (so the
+/// result is bit-identical), without its run-time dispatch on the rotation order. Decoders
+/// that already hold the half-angle sines (or look them up) use it directly.
+#[inline]
+pub fn quat_from_half_sin_cos(azimuth: (f32, f32), elevation: (f32, f32), roll: (f32, f32)) -> Quat {
+    let ((si, ci), (sj, cj), (sh, ch)) = (azimuth, elevation, roll);
+    let cc = ci * ch;
+    let cs = ci * sh;
+    let sc = si * ch;
+    let ss = si * sh;
+    Quat::from_xyzw(cj * cs - sj * sc, cj * ss + sj * cc, cj * sc - sj * cs, cj * cc + sj * ss)
+}
+
+/// `(sin, cos)` of half of `deg` degrees, as [`quat_from_euler_deg`] computes them.
+#[inline]
+pub fn half_sin_cos_deg(deg: f32) -> (f32, f32) {
+    (deg.to_radians() * 0.5).sin_cos()
+}
+
+/// [`quat_from_euler_deg`], bit for bit, without the rotation-order dispatch: the fast
+/// path for decoders.
+#[inline]
+pub fn quat_from_euler_deg_fast(azimuth: f32, elevation: f32, roll: f32) -> Quat {
+    quat_from_half_sin_cos(half_sin_cos_deg(azimuth), half_sin_cos_deg(elevation), half_sin_cos_deg(roll))
+}
+
 /// [`euler_from_quat`] in degrees.
 pub fn euler_deg_from_quat(q: Quat) -> [f32; 3] {
     let (a, e, r) = euler_from_quat(q);
@@ -51,6 +79,34 @@ mod tests {
         // Z is down, so raising the nose points +X towards −Z.
         let q = quat_from_euler_deg(0.0, 90.0, 0.0);
         assert!((q * Vec3::X - Vec3::NEG_Z).length() < 1e-6);
+    }
+
+    /// The fast path is the reference path, bit for bit (NaN for NaN).
+    fn same_bits(a: Quat, b: Quat) -> bool {
+        a.to_array().iter().zip(b.to_array()).all(|(x, y)| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()))
+    }
+
+    #[test]
+    fn fast_euler_is_bit_identical() {
+        let specials = [0.0, -0.0, 90.0, -90.0, 180.0, -180.0, 179.978, 360.5, 1e30, f32::INFINITY, f32::NAN];
+        for &a in &specials {
+            for &e in &specials {
+                for &r in &specials {
+                    assert!(same_bits(quat_from_euler_deg_fast(a, e, r), quat_from_euler_deg(a, e, r)), "{a} {e} {r}");
+                }
+            }
+        }
+        let mut x = 0x1234_5678u32;
+        for _ in 0..100_000 {
+            let mut next = || {
+                x ^= x << 13;
+                x ^= x >> 17;
+                x ^= x << 5;
+                (x as f32 / u32::MAX as f32 - 0.5) * 720.0
+            };
+            let (a, e, r) = (next(), next(), next());
+            assert!(same_bits(quat_from_euler_deg_fast(a, e, r), quat_from_euler_deg(a, e, r)), "{a} {e} {r}");
+        }
     }
 
     #[test]

@@ -14,10 +14,23 @@ use std::time::Instant;
 #[derive(clap::Subcommand)]
 pub enum Bench {
     /// Decode throughput of both codecs against the link's own maximum frame rate.
+    ///
+    /// Each protocol's stream is decoded once over its first tenth to warm up (caches,
+    /// branch predictors, tables built on first use), then `passes` times in full, each
+    /// time by a fresh lexer behind `Box<dyn Lexer>`, a byte at a time, as the link does.
+    /// The figure is the median pass, timed by the decoding thread's CPU clock so that
+    /// other processes on a busy machine do not count as decoding time (`--wall`: by the
+    /// wall clock instead; both are printed).
     Codec {
         /// Frames to decode per protocol.
         #[arg(long, default_value_t = 200_000)]
         frames: usize,
+        /// Timed passes per protocol (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        passes: usize,
+        /// Take the ratios from the wall clock rather than the thread's CPU clock.
+        #[arg(long)]
+        wall: bool,
         #[arg(long)]
         json: bool,
     },
@@ -25,7 +38,7 @@ pub enum Bench {
 
 pub fn run(b: Bench) -> anyhow::Result<ExitCode> {
     match b {
-        Bench::Codec { frames, json } => codec(frames, json),
+        Bench::Codec { frames, passes, wall, json } => codec(frames, passes.max(1), wall, json),
     }
 }
 
@@ -40,20 +53,58 @@ fn pose(i: usize, k: usize) -> Pose {
     }
 }
 
-/// Decodes `bytes` with `lexer`, returning frames per second and the frame count.
-fn decode_rate(lexer: &mut dyn Lexer, bytes: &[u8]) -> (f64, u64) {
-    let start = Instant::now();
+/// Feeds `bytes` to `lexer` a byte at a time, returning the frames it completed. Never
+/// inlined, so that each byte is a real call through the trait object, as in the link.
+#[inline(never)]
+fn count_frames(lexer: &mut dyn Lexer, bytes: &[u8]) -> u64 {
     let mut n = 0u64;
     for &b in bytes {
         if lexer.push(b).is_some() {
             n += 1;
         }
     }
-    let dt = start.elapsed().as_secs_f64();
-    (n as f64 / dt, n)
+    n
 }
 
-fn codec(frames: usize, json: bool) -> anyhow::Result<ExitCode> {
+/// CPU time consumed by the calling thread, in seconds.
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Decode rates of one protocol: frames per second of the thread's CPU time and of the
+/// wall clock (each the median pass), and the frames every pass decoded.
+struct Rate {
+    cpu_fps: f64,
+    wall_fps: f64,
+    frames: Vec<u64>,
+}
+
+/// Decodes `bytes` with fresh lexers from `new_lexer`: a warm-up over the first tenth,
+/// then `passes` timed passes.
+fn decode_rate(new_lexer: &dyn Fn() -> Box<dyn Lexer>, bytes: &[u8], passes: usize) -> Rate {
+    count_frames(new_lexer().as_mut(), &bytes[..bytes.len() / 10]);
+    let (mut cpu, mut wall, mut frames) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..passes {
+        let mut lexer = new_lexer();
+        let (cpu0, wall0) = (thread_cpu_s(), Instant::now());
+        let n = count_frames(lexer.as_mut(), bytes);
+        let (dcpu, dwall) = (thread_cpu_s() - cpu0, wall0.elapsed().as_secs_f64());
+        cpu.push(n as f64 / dcpu);
+        wall.push(n as f64 / dwall);
+        frames.push(n);
+    }
+    Rate { cpu_fps: median(cpu), wall_fps: median(wall), frames }
+}
+
+fn codec(frames: usize, passes: usize, wall: bool, json: bool) -> anyhow::Result<ExitCode> {
     // Flock: 15 birds, group mode, POSITION/ANGLES, ERC full scale.
     let birds: Vec<u8> = (2..=16).collect();
     let layout = RecordLayout { format: Format::PositionAngles, button: false, group: true };
@@ -64,8 +115,8 @@ fn codec(frames: usize, json: bool) -> anyhow::Result<ExitCode> {
             codec.encode_record(&mut fbytes, Format::PositionAngles, &pose(i, k), Some(a), None);
         }
     }
-    let mut flexer = FlockLexer::new(layout, codec, &birds)?;
-    let (flock_fps, fn_) = decode_rate(&mut flexer, &fbytes);
+    let flexer = FlockLexer::new(layout, codec, &birds)?;
+    let flock = decode_rate(&|| Box::new(flexer.clone()), &fbytes, passes);
     let flock_max = Budget { bytes_per_frame: birds.len() * layout.len(), wire_fps: 0.0, baud: BAUD }.ceiling_fps();
 
     // Liberty: 8 stations, position + Euler + frame count.
@@ -79,16 +130,21 @@ fn codec(frames: usize, json: bool) -> anyhow::Result<ExitCode> {
             liberty::encode_record(&r, &items, LibertyUnits::Inches, &mut lbytes);
         }
     }
-    let mut llexer = LibertyLexer::new(stations, &items, LibertyUnits::Inches);
-    let (liberty_fps, ln) = decode_rate(&mut llexer, &lbytes);
+    let llexer = LibertyLexer::new(stations, &items, LibertyUnits::Inches);
+    let liberty = decode_rate(&|| Box::new(llexer.clone()), &lbytes, passes);
     let liberty_max = Budget { bytes_per_frame: 8 * items.record_len(), wire_fps: 0.0, baud: BAUD }.ceiling_fps();
     anyhow::ensure!(
-        fn_ as usize == frames && ln as usize == frames,
-        "decoded {fn_} Flock and {ln} Liberty frames of {frames}"
+        flock.frames.iter().chain(&liberty.frames).all(|&n| n as usize == frames),
+        "decoded {:?} Flock and {:?} Liberty frames of {frames}",
+        flock.frames,
+        liberty.frames
     );
 
+    let pick = |r: &Rate| if wall { r.wall_fps } else { r.cpu_fps };
+    let (flock_fps, liberty_fps) = (pick(&flock), pick(&liberty));
     let flock_ratio = flock_fps / flock_max;
     let liberty_ratio = liberty_fps / liberty_max;
+    let clock = if wall { "wall" } else { "thread_cpu" };
     if json {
         println!(
             "{}",
@@ -96,14 +152,20 @@ fn codec(frames: usize, json: bool) -> anyhow::Result<ExitCode> {
                 "flock_fps": flock_fps.round(), "liberty_fps": liberty_fps.round(),
                 "flock_link_max_fps": flock_max, "liberty_link_max_fps": liberty_max,
                 "flock_ratio": flock_ratio.round(), "liberty_ratio": liberty_ratio.round(),
+                "clock": clock, "passes": passes,
+                "flock_cpu_fps": flock.cpu_fps.round(), "liberty_cpu_fps": liberty.cpu_fps.round(),
+                "flock_wall_fps": flock.wall_fps.round(), "liberty_wall_fps": liberty.wall_fps.round(),
             })
         );
     } else {
+        let clock = if wall { "the wall clock" } else { "the decoding thread's CPU clock" };
         println!(
-            "decode throughput, {frames} frames each, against the link's ceiling at {BAUD} baud (10 bits a byte):"
+            "decode throughput, {frames} frames each, median of {passes} passes after a warm-up, by {clock}, \
+             against the link's ceiling at {BAUD} baud (10 bits a byte):"
         );
-        println!("  Flock 15 birds POSITION/ANGLES group: {flock_fps:>12.0} frames/s  link max {flock_max:>6.1}  ratio {flock_ratio:>9.0}×");
-        println!("  Liberty 8 stations pos+Euler+count:   {liberty_fps:>12.0} frames/s  link max {liberty_max:>6.1}  ratio {liberty_ratio:>9.0}×");
+        let (fw, lw) = (flock.wall_fps, liberty.wall_fps);
+        println!("  Flock 15 birds POSITION/ANGLES group: {flock_fps:>12.0} frames/s  link max {flock_max:>6.1}  ratio {flock_ratio:>9.0}×  (wall clock {fw:.0}/s)");
+        println!("  Liberty 8 stations pos+Euler+count:   {liberty_fps:>12.0} frames/s  link max {liberty_max:>6.1}  ratio {liberty_ratio:>9.0}×  (wall clock {lw:.0}/s)");
     }
     Ok(ExitCode::SUCCESS)
 }

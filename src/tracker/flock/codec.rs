@@ -5,9 +5,10 @@
 //! (the scaling divisor, the quaternion/matrix convention) and is used by both.
 
 use crate::frame::{Pose, Sample};
-use crate::units::{euler_deg_from_quat, quat_from_euler_deg, INCH};
+use crate::units::{euler_deg_from_quat, half_sin_cos_deg, quat_from_euler_deg, quat_from_half_sin_cos, INCH};
 use glam::{Mat3, Quat, Vec3};
 use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
 
 /// Bit 7 of the first byte of every bird's record, clear on every other byte: the
 /// lexer resynchronizes on it.
@@ -367,6 +368,45 @@ impl Codec {
         Some(sample)
     }
 
+    /// [`Codec::from_word`] with the divisor a constant of each arm, so that the compiler
+    /// turns the division by 32768 into the (exact) multiplication by its reciprocal. The
+    /// same value, bit for bit.
+    #[inline(always)]
+    fn value_of_word(&self, v: i16, full_scale: f32) -> f32 {
+        match self.divisor {
+            ScaleDivisor::D32768 => v as f32 / 32768.0 * full_scale,
+            ScaleDivisor::D32767 => v as f32 / 32767.0 * full_scale,
+        }
+    }
+
+    /// [`Codec::decode_record`] of the first `2 × format.words()` bytes of a lexer's record
+    /// buffer: the same result, bit for bit, without the intermediate word and value
+    /// arrays or the generic Euler conversion. The lexer's per-record path.
+    #[inline]
+    pub(crate) fn decode_record_fast(&self, format: Format, data: &[u8; MAX_RECORD_LEN]) -> Option<Sample> {
+        let word = |i: usize| decode_word(data[2 * i], data[2 * i + 1]);
+        let mut sample = Sample::valid(Pose::IDENTITY);
+        if format.has_position() {
+            let (x, y, z) = (word(0), word(1), word(2));
+            let fs = self.full_scale_in;
+            sample.pose.pos =
+                Vec3::new(self.value_of_word(x, fs), self.value_of_word(y, fs), self.value_of_word(z, fs)) * INCH;
+            sample.saturated = is_saturated_word(x) | is_saturated_word(y) | is_saturated_word(z);
+        }
+        match format.orientation() {
+            Orientation::None => {}
+            Orientation::Angles => {
+                let n = if format.has_position() { 3 } else { 0 };
+                let table = half_angle_table(self.divisor);
+                let half = |i: usize| table[angle_index(word(n + i))];
+                sample.pose.rot = quat_from_half_sin_cos(half(0), half(1), half(2));
+            }
+            // Not the daemon's formats: the reference path, with its rotation checks.
+            Orientation::Matrix | Orientation::Quaternion => return self.decode_record(format, data),
+        }
+        Some(sample)
+    }
+
     /// The words' values in the device's units.
     fn scale_words(&self, format: Format, words: &[i16; 12]) -> RecordValues {
         let mut vals = [0.0; 12];
@@ -429,6 +469,42 @@ impl Codec {
         let q = Quat::from_mat3(&r).normalize();
         q.is_finite().then_some(q)
     }
+}
+
+/// Values an angle word can take: 14 bits.
+const ANGLE_WORDS: usize = 1 << 14;
+
+/// `(sin, cos)` of half of each angle word's angle, indexed by [`angle_index`].
+type HalfAngleTable = [(f32, f32); ANGLE_WORDS];
+
+/// The index of angle word `v` (low two bits always 0) in a [`HalfAngleTable`].
+#[inline(always)]
+fn angle_index(v: i16) -> usize {
+    (v as u16 >> 2) as usize & (ANGLE_WORDS - 1)
+}
+
+/// The table of `(sin, cos)` of the half angles of every angle word at `divisor`, as
+/// [`Codec::decode_record`] computes them (the same function of the same value, so a
+/// look-up is bit-identical to the computation): an angle has only 2^14 values, and three
+/// `sin_cos` per record were the decoder's largest cost. Built once per divisor, on first
+/// use (128 KiB, 16 384 `sin_cos`); the lexer asks for it when it is built.
+pub(crate) fn half_angle_table(divisor: ScaleDivisor) -> &'static HalfAngleTable {
+    static TABLES: [OnceLock<Box<HalfAngleTable>>; 2] = [OnceLock::new(), OnceLock::new()];
+    let slot = match divisor {
+        ScaleDivisor::D32768 => &TABLES[0],
+        ScaleDivisor::D32767 => &TABLES[1],
+    };
+    slot.get_or_init(|| {
+        let codec = Codec { divisor, ..Codec::default() };
+        let table: Vec<(f32, f32)> = (0..ANGLE_WORDS)
+            .map(|k| half_sin_cos_deg(codec.value_of_word(((k as u16) << 2) as i16, ANGLE_FULL_SCALE_DEG)))
+            .collect();
+        // Built on the heap directly (a boxed array literal may pass through the stack).
+        match table.into_boxed_slice().try_into() {
+            Ok(table) => table,
+            Err(_) => unreachable!("the table has ANGLE_WORDS entries"),
+        }
+    })
 }
 
 /// A position word at either end of the range: the device could not represent the value.
@@ -714,8 +790,42 @@ mod tests {
         d.min(360.0 - d)
     }
 
+    /// Every entry of both half-angle tables, against the reference path's own numbers:
+    /// the word's value by `from_word`, then `quat_from_euler_deg`'s half-angle sin_cos.
+    #[test]
+    fn half_angle_tables_are_exact() {
+        for divisor in [ScaleDivisor::D32768, ScaleDivisor::D32767] {
+            let codec = Codec { divisor, ..Codec::default() };
+            let table = half_angle_table(divisor);
+            for (k, &(ts, tc)) in table.iter().enumerate() {
+                let v = ((k as u16) << 2) as i16;
+                assert_eq!(angle_index(v), k);
+                let (s, c) = (codec.from_word(v, ANGLE_FULL_SCALE_DEG).to_radians() * 0.5).sin_cos();
+                assert_eq!((ts.to_bits(), tc.to_bits()), (s.to_bits(), c.to_bits()), "{divisor:?} word {v}");
+            }
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(512))]
+
+        /// The lexer's fast decoder is the reference decoder, bit for bit, on any bytes.
+        #[test]
+        fn fast_decode_is_the_reference(
+            codec in codec_strategy(),
+            fi in 0usize..7,
+            data in proptest::array::uniform26(any::<u8>()),
+        ) {
+            let format = Format::ALL[fi];
+            let want = codec.decode_record(format, &data);
+            let got = codec.decode_record_fast(format, &data);
+            let bits = |s: Option<Sample>| s.map(|s| {
+                let p = s.pose;
+                let v = [p.pos.x, p.pos.y, p.pos.z, p.rot.x, p.rot.y, p.rot.z, p.rot.w];
+                (v.map(f32::to_bits), s.valid, s.saturated)
+            });
+            prop_assert_eq!(bits(got), bits(want));
+        }
 
         /// Every format: each number comes back within one LSB of its word, the position
         /// within one LSB in metres, the rotation up to sign within the resolution.

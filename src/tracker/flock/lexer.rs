@@ -6,7 +6,7 @@
 //! rotations) and decoded; accepted records are placed into frames by receiver address.
 //! Everything is fixed-size: nothing allocates per byte or per frame.
 
-use super::codec::{Codec, RecordLayout, MAX_RECORD_LEN, PHASING_BIT};
+use super::codec::{half_angle_table, Codec, RecordLayout, MAX_RECORD_LEN, PHASING_BIT};
 use crate::frame::{monotonic_ns, Frame, Sample, MAX_SENSORS};
 use crate::tracker::{Lexer, LexerStats, TrackerError};
 
@@ -29,6 +29,8 @@ pub struct FlockLexer {
     buf: [u8; MAX_RECORD_LEN],
     /// Bytes of the record in progress; 0 while waiting for a phasing byte.
     len: usize,
+    /// `layout.len()`, kept for the per-byte test.
+    rec_len: usize,
     frame: Frame,
     /// Address of the last record placed in the frame in progress.
     last: Option<u8>,
@@ -61,6 +63,8 @@ impl FlockLexer {
         let n = receivers.len().min(MAX_SENSORS);
         let mut addrs = [0u8; MAX_SENSORS];
         addrs[..n].copy_from_slice(&receivers[..n]);
+        // Built here, once per process, rather than on the first record.
+        half_angle_table(codec.divisor);
         let mut index_of = [0u8; 128];
         for (i, &a) in addrs[..n].iter().enumerate() {
             if let Some(slot) = index_of.get_mut(a as usize) {
@@ -75,6 +79,7 @@ impl FlockLexer {
             index_of,
             buf: [0; MAX_RECORD_LEN],
             len: 0,
+            rec_len: layout.len(),
             frame: Frame::new(n),
             last: None,
             placed: 0,
@@ -97,8 +102,10 @@ impl FlockLexer {
         &self.receivers[..self.n]
     }
 
-    /// The record layer: one byte in, an accepted record out when the byte completes one.
-    fn push_record(&mut self, b: u8) -> Option<Record> {
+    /// The record layer's cut, one byte in: true when the byte completes a record in
+    /// `buf` (`len` then equals the record length). The per-byte path, kept small.
+    #[inline(always)]
+    fn cut(&mut self, b: u8) -> bool {
         if b & PHASING_BIT != 0 {
             if self.len > 0 {
                 // A phasing bit inside a record: that record is cut short.
@@ -108,18 +115,23 @@ impl FlockLexer {
             self.len = 1;
         } else if self.len == 0 {
             self.stats.discarded_bytes += 1;
-            return None;
-        } else {
-            self.buf[self.len] = b;
+            return false;
+        } else if let Some(slot) = self.buf.get_mut(self.len) {
+            // Always taken: `len` < `rec_len` ≤ `MAX_RECORD_LEN` here.
+            *slot = b;
             self.len += 1;
         }
-        let rec_len = self.layout.len();
-        if self.len < rec_len {
-            return None;
-        }
+        self.len >= self.rec_len
+    }
+
+    /// The record layer's verdict on the complete record in `buf`: the accepted record,
+    /// or `None` (counted) when it is rejected.
+    #[inline(always)]
+    fn accept(&mut self) -> Option<Record> {
+        let rec_len = self.rec_len;
         self.len = 0;
         let (index, address) = if self.layout.group {
-            let address = self.buf[rec_len - 1];
+            let address = *self.buf.get(rec_len.wrapping_sub(1))?;
             match self.index_of[address as usize & 0x7F] {
                 0 => return self.reject(rec_len),
                 i => (i as usize - 1, address),
@@ -127,10 +139,28 @@ impl FlockLexer {
         } else {
             (0, self.receivers[0])
         };
-        match self.codec.decode_record(self.layout.format, &self.buf[..self.layout.data_len()]) {
+        match self.codec.decode_record_fast(self.layout.format, &self.buf) {
             Some(sample) => Some((index, address, sample)),
             None => self.reject(rec_len),
         }
+    }
+
+    /// The record layer: one byte in, an accepted record out when the byte completes one.
+    #[cfg(test)]
+    fn push_record(&mut self, b: u8) -> Option<Record> {
+        if self.cut(b) {
+            self.accept()
+        } else {
+            None
+        }
+    }
+
+    /// A byte completed a record: judge it and place it. Out of line so that the
+    /// per-byte path of [`Lexer::push`] stays a leaf with nothing to save.
+    #[inline(never)]
+    fn complete(&mut self) -> Option<Frame> {
+        let record = self.accept()?;
+        self.place(record)
     }
 
     fn reject(&mut self, bytes: usize) -> Option<Record> {
@@ -174,9 +204,13 @@ impl FlockLexer {
 }
 
 impl Lexer for FlockLexer {
+    #[inline]
     fn push(&mut self, byte: u8) -> Option<Frame> {
-        let record = self.push_record(byte)?;
-        self.place(record)
+        if self.cut(byte) {
+            self.complete()
+        } else {
+            None
+        }
     }
 
     /// Ends the frame in progress. A partial record is kept: its remaining bytes may

@@ -24,7 +24,8 @@
 //! saturated (`saturated_samples` stays 0).
 
 use super::record::{
-    decode_record, is_record_start, ItemList, LibertyUnits, RecordError, StationSet, MAX_RECORD, MAX_STATIONS,
+    decode_record, is_record_start, Item, ItemList, LibertyUnits, Preamble, RecordError, StationSet, CMD_CONTINUOUS,
+    CMD_SINGLE, MAX_RECORD, MAX_STATIONS,
 };
 use crate::frame::{monotonic_ns, Frame, Sample};
 use crate::tracker::{Lexer, LexerStats};
@@ -33,16 +34,29 @@ use crate::tracker::{Lexer, LexerStats};
 /// after a rescan, so two records' worth never overflows.
 const WINDOW: usize = 2 * MAX_RECORD + 4;
 
-/// What one look at the window found. The frame travels by value on purpose: boxing it
-/// would allocate per frame.
-#[allow(clippy::large_enum_variant)]
+/// [`LibertyLexer::index_of`] of a station that is not active.
+const NOT_ACTIVE: u8 = u8::MAX;
+
+/// What one look at the window found.
 enum Step {
     /// The window is a valid prefix; wait for bytes.
     NeedMore,
     /// Bytes were consumed; look again.
     Progress,
-    /// Bytes were consumed and a frame completed.
-    Frame(Frame),
+    /// Bytes were consumed and the frame in progress is complete: [`LibertyLexer::run`]
+    /// takes it (copying it once, into the caller's return value), then places the
+    /// record that closed it, if one is deferred.
+    Frame,
+}
+
+/// A record that closed the frame in progress early and opens the next one: placed once
+/// the closed frame is out.
+#[derive(Clone, Copy, Debug)]
+struct Deferred {
+    index: usize,
+    station: u8,
+    sample: Sample,
+    counter: Option<u32>,
 }
 
 /// The byte-at-a-time Liberty lexer (binary output, `F1`). Fixed-size: no allocation per
@@ -54,10 +68,22 @@ pub struct LibertyLexer {
     last: u8,
     /// Output list per station (index = station; 0 unused).
     lists: [ItemList; MAX_STATIONS as usize + 1],
+    /// `lists[s].record_len()`, kept for the per-record look.
+    record_lens: [u16; MAX_STATIONS as usize + 1],
+    /// Bit `s`: `lists[s]` has item 9 (frame count).
+    counted: u32,
+    /// Sensor index of each station (`stations.index_of`), `NOT_ACTIVE` if none.
+    index_of: [u8; MAX_STATIONS as usize + 1],
     buf: [u8; WINDOW],
     start: usize,
     end: usize,
+    /// The window length below which a look at it is sure to find nothing to do (it is a
+    /// valid prefix waiting for bytes): a byte that leaves the window shorter is only
+    /// stored. Set where a look ends waiting; 0 (look at once) after any other change.
+    need: usize,
     frame: Frame,
+    /// Set only between a [`Step::Frame`] and the [`LibertyLexer::run`] that takes it.
+    deferred: Option<Deferred>,
     in_progress: bool,
     prev_station: u8,
     stats: LexerStats,
@@ -67,18 +93,41 @@ impl LibertyLexer {
     /// A lexer for `stations` (sensor i = the i-th of them in ascending order), all with
     /// the output list `items` (`O*`), positions in `units`.
     pub fn new(stations: StationSet, items: &ItemList, units: LibertyUnits) -> LibertyLexer {
-        LibertyLexer {
+        let mut lexer = LibertyLexer {
             units,
             stations,
             last: stations.last().unwrap_or(0),
             lists: [*items; MAX_STATIONS as usize + 1],
+            record_lens: [0; MAX_STATIONS as usize + 1],
+            counted: 0,
+            index_of: [NOT_ACTIVE; MAX_STATIONS as usize + 1],
             buf: [0; WINDOW],
             start: 0,
             end: 0,
+            need: 0,
             frame: Frame::new(stations.len()),
+            deferred: None,
             in_progress: false,
             prev_station: 0,
             stats: LexerStats::default(),
+        };
+        for s in 0..=MAX_STATIONS {
+            lexer.derive_station(s);
+            if let Some(i) = stations.index_of(s) {
+                lexer.index_of[s as usize] = i as u8;
+            }
+        }
+        lexer
+    }
+
+    /// Refreshes what is kept of `lists[station]`.
+    fn derive_station(&mut self, station: u8) {
+        let s = station as usize;
+        if let Some(list) = self.lists.get(s) {
+            // At most `MAX_RECORD`, far below `u16::MAX`.
+            self.record_lens[s] = list.record_len() as u16;
+            let bit = 1u32 << s;
+            self.counted = if list.contains(Item::FrameCount) { self.counted | bit } else { self.counted & !bit };
         }
     }
 
@@ -87,6 +136,8 @@ impl LibertyLexer {
     pub fn set_station_items(&mut self, station: u8, items: &ItemList) {
         if (1..=MAX_STATIONS).contains(&station) {
             self.lists[station as usize] = *items;
+            self.derive_station(station);
+            self.need = 0;
         }
     }
 
@@ -103,12 +154,14 @@ impl LibertyLexer {
         self.lists.get(station as usize).filter(|_| station >= 1)
     }
 
-    fn append(&mut self, byte: u8) {
-        if self.end == WINDOW {
-            self.buf.copy_within(self.start..self.end, 0);
-            self.end -= self.start;
-            self.start = 0;
-        }
+    /// [`Lexer::push`] when the window has reached the end of the buffer: moves the window
+    /// to the front first.
+    #[cold]
+    #[inline(never)]
+    fn push_compacting(&mut self, byte: u8) -> Option<Frame> {
+        self.buf.copy_within(self.start..self.end, 0);
+        self.end -= self.start;
+        self.start = 0;
         if self.end == WINDOW {
             // Unreachable by construction (the window never holds more than a record and
             // a partial one); drop the oldest byte rather than panic.
@@ -119,17 +172,20 @@ impl LibertyLexer {
         }
         self.buf[self.end] = byte;
         self.end += 1;
+        self.look()
     }
 
     fn drop_front(&mut self, n: usize) {
         let n = n.min(self.end - self.start);
         self.start += n;
         self.stats.discarded_bytes += n as u64;
+        self.need = 0;
         self.normalize();
     }
 
     fn consume(&mut self, n: usize) {
         self.start += n.min(self.end - self.start);
+        self.need = 0;
         self.normalize();
     }
 
@@ -150,14 +206,26 @@ impl LibertyLexer {
         f
     }
 
-    /// Puts a record of active `station` into the frame (invalid for a rejected one).
-    fn place(&mut self, station: u8, sample: Sample, counter: Option<u32>) -> Option<Frame> {
-        let index = self.stations.index_of(station)?;
-        let mut out = None;
+    /// Puts a record of active `station` into the frame (invalid for a rejected one), or
+    /// defers it when it closes the frame in progress. True when the frame in progress is
+    /// complete (closed early, or the last station's record is in).
+    fn place(&mut self, station: u8, sample: Sample, counter: Option<u32>) -> bool {
+        let index = match self.index_of.get(station as usize) {
+            Some(&i) if i != NOT_ACTIVE => i as usize,
+            _ => return false,
+        };
         let new_count = matches!((counter, self.frame.device_counter), (Some(c), Some(f)) if c != f);
         if self.in_progress && (station <= self.prev_station || new_count) {
-            out = Some(self.take_frame());
+            // This record opens the next frame (even if it is the last station's: that
+            // frame then waits for the next close or `finish_frame`).
+            self.deferred = Some(Deferred { index, station, sample, counter });
+            return true;
         }
+        self.put(Deferred { index, station, sample, counter });
+        station == self.last
+    }
+
+    fn put(&mut self, Deferred { index, station, sample, counter }: Deferred) {
         if let Some(slot) = self.frame.samples_mut().get_mut(index) {
             *slot = sample;
         }
@@ -166,15 +234,12 @@ impl LibertyLexer {
         }
         self.in_progress = true;
         self.prev_station = station;
-        if station == self.last && out.is_none() {
-            out = Some(self.take_frame());
-        }
-        out
     }
 
     fn step(&mut self) -> Step {
         let window = &self.buf[self.start..self.end];
         if window.is_empty() {
+            self.need = 1;
             return Step::NeedMore;
         }
         if !is_record_start(&window[..window.len().min(4)]) {
@@ -182,29 +247,34 @@ impl LibertyLexer {
             return Step::Progress;
         }
         if window.len() < 4 {
+            // Every byte of a partial sync pattern is checked as it arrives.
+            self.need = window.len() + 1;
             return Step::NeedMore;
         }
         let station = window[2];
-        let list = self.lists[station as usize];
-        let len = list.record_len();
+        let len = self.record_lens[station as usize] as usize;
         if window.len() < len {
+            // The sync pattern is complete and nothing else is looked at before the
+            // whole record is in.
+            self.need = len;
             return Step::NeedMore;
         }
         let active = self.stations.contains(station);
-        let counter = list.contains(super::record::Item::FrameCount);
-        match decode_record(&window[..len], &list, self.units) {
+        let counter = self.counted & (1 << station) != 0;
+        match decode_record(&window[..len], &self.lists[station as usize], self.units) {
             Ok(rec) if active => {
                 self.consume(len);
-                let out = self.place(station, rec.sample(), counter.then_some(rec.frame_count));
-                out.map_or(Step::Progress, Step::Frame)
+                if self.place(station, rec.sample(), counter.then_some(rec.frame_count)) {
+                    Step::Frame
+                } else {
+                    Step::Progress
+                }
             }
             Ok(_) | Err(RecordError::DeviceError(_)) => {
                 self.stats.rejected_records += 1;
                 self.drop_front(len);
-                if active {
-                    if let Some(f) = self.place(station, Sample::INVALID, None) {
-                        return Step::Frame(f);
-                    }
+                if active && self.place(station, Sample::INVALID, None) {
+                    return Step::Frame;
                 }
                 Step::Progress
             }
@@ -216,22 +286,78 @@ impl LibertyLexer {
         }
     }
 
-    /// Looks at the window until it needs more bytes or a frame comes out.
+    /// The look [`LibertyLexer::step`] would take at a window of `len` ≤ 4 bytes whose first
+    /// `len − 1` are a valid sync prefix (which is what `need == len` ≤ 4 says), done for
+    /// the one new byte and inline: true (and `need` set as `step` sets it) when the window
+    /// is still a valid prefix waiting for bytes; false when `step` must look.
+    #[inline(always)]
+    fn sync_continues(&mut self, len: usize) -> bool {
+        let w = &self.buf[self.start..self.end];
+        let ok = match *w {
+            [a] => a == b'L' || a == b'P',
+            [a, b] => Preamble::from_bytes(a, b).is_some(),
+            [_, _, s] => (1..=MAX_STATIONS).contains(&s),
+            [_, _, s, c] => {
+                // The record's length is known from here on.
+                let record_len = self.record_lens.get(s as usize).map_or(0, |&l| l as usize);
+                if (c == CMD_CONTINUOUS || c == CMD_SINGLE) && record_len > len {
+                    self.need = record_len;
+                    return true;
+                }
+                false
+            }
+            _ => false,
+        };
+        if ok {
+            self.need = len + 1;
+        }
+        ok
+    }
+
+    /// What [`Lexer::push`] does when the window has reached `need`: the inline check of
+    /// a sync byte, else a full look. Out of line so that the per-byte path stays a leaf
+    /// with nothing to save.
+    #[inline(never)]
+    fn look(&mut self) -> Option<Frame> {
+        let len = self.end - self.start;
+        if len == self.need && len <= 4 && self.sync_continues(len) {
+            return None;
+        }
+        self.run()
+    }
+
+    /// Looks at the window until it needs more bytes or a frame comes out. Out of line,
+    /// so that [`LibertyLexer::look`] stays light for the bytes of a sync pattern.
+    #[inline(never)]
     fn run(&mut self) -> Option<Frame> {
         loop {
             match self.step() {
                 Step::NeedMore => return None,
                 Step::Progress => {}
-                Step::Frame(f) => return Some(f),
+                Step::Frame => {
+                    let out = Some(self.take_frame());
+                    if let Some(d) = self.deferred.take() {
+                        self.put(d);
+                    }
+                    return out;
+                }
             }
         }
     }
 }
 
 impl Lexer for LibertyLexer {
+    #[inline]
     fn push(&mut self, byte: u8) -> Option<Frame> {
-        self.append(byte);
-        self.run()
+        let Some(slot) = self.buf.get_mut(self.end) else {
+            return self.push_compacting(byte);
+        };
+        *slot = byte;
+        self.end += 1;
+        if self.end - self.start < self.need {
+            return None;
+        }
+        self.look()
     }
 
     /// Ends the frame in progress. Complete records still in the window (possible only

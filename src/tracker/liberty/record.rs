@@ -147,6 +147,8 @@ pub enum LibertyError {
 pub struct ItemList {
     len: u8,
     items: [Item; MAX_ITEMS],
+    /// The items' bytes ([`ItemList::payload_len`]), kept: a decoder needs it per record.
+    payload: u16,
 }
 
 impl ItemList {
@@ -158,12 +160,15 @@ impl ItemList {
 
     const fn from_items_const(items: &[Item]) -> ItemList {
         let mut out = [Item::Space; MAX_ITEMS];
+        let mut payload = 0;
         let mut i = 0;
         while i < items.len() {
             out[i] = items[i];
+            payload += items[i].size();
             i += 1;
         }
-        ItemList { len: items.len() as u8, items: out }
+        // At most `MAX_PAYLOAD` (1152).
+        ItemList { len: items.len() as u8, items: out, payload: payload as u16 }
     }
 
     /// A list of the given items (1 to [`MAX_ITEMS`]).
@@ -203,11 +208,13 @@ impl ItemList {
     }
 
     /// Bytes of the items (the header's payload size).
+    #[inline]
     pub fn payload_len(&self) -> usize {
-        self.items().iter().map(|i| i.size()).sum()
+        self.payload as usize
     }
 
     /// Bytes of one binary record with this list.
+    #[inline]
     pub fn record_len(&self) -> usize {
         HEADER_LEN + self.payload_len()
     }
@@ -299,8 +306,14 @@ impl Preamble {
         }
     }
 
+    #[inline]
     pub fn from_bytes(a: u8, b: u8) -> Option<Preamble> {
-        Preamble::ALL.iter().copied().find(|p| p.bytes() == [a, b])
+        match &[a, b] {
+            b"LY" => Some(Preamble::Liberty),
+            b"PA" => Some(Preamble::Patriot),
+            b"LU" => Some(Preamble::Latus),
+            _ => None,
+        }
     }
 }
 
@@ -602,7 +615,8 @@ fn quat_from_euler(e: [f32; 3], item: u8) -> Result<Quat, RecordError> {
     if e.iter().any(|a| a.abs() > ANGLE_LIMIT) {
         return Err(RecordError::Implausible { item, why: "Euler angle out of range" });
     }
-    Ok(units::quat_from_euler_deg(e[0], e[1], e[2]))
+    // The fast form of `units::quat_from_euler_deg`, bit for bit.
+    Ok(units::quat_from_euler_deg_fast(e[0], e[1], e[2]))
 }
 
 /// Appends the binary record of `rec` for `items`, positions in `units`; the header's
@@ -662,29 +676,59 @@ impl PoseBuilder {
 
     /// Adds a position or orientation item's values (`v[..item.size() / 4]`).
     fn add(&mut self, item: Item, v: &[f32; 9]) -> Result<(), RecordError> {
+        match item {
+            Item::Position | Item::PositionExt | Item::Euler | Item::EulerExt => {
+                // The unused slots are zero, so they change no verdict.
+                self.add3(item, [v[0], v[1], v[2]])
+            }
+            Item::Quaternion | Item::DirectionCosines => {
+                let code = item.code();
+                if v.iter().any(|x| !x.is_finite()) {
+                    return Err(RecordError::NotFinite { item: code });
+                }
+                let q = match item {
+                    Item::Quaternion => quat_from_wxyz([v[0], v[1], v[2], v[3]], code)?,
+                    _ => quat_from_direction_cosines(v, code)?,
+                };
+                self.rotation(item, q);
+                Ok(())
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// [`PoseBuilder::add`] for the three-value items (position, Euler): the binary
+    /// decoder's common case, without the nine-slot array.
+    #[inline(always)]
+    fn add3(&mut self, item: Item, v: [f32; 3]) -> Result<(), RecordError> {
         let code = item.code();
         if v.iter().any(|x| !x.is_finite()) {
             return Err(RecordError::NotFinite { item: code });
         }
-        let q = match item {
+        match item {
             Item::Position | Item::PositionExt => {
-                let p = check_position([v[0], v[1], v[2]], code)?;
+                let p = check_position(v, code)?;
                 if !self.have_pos {
                     self.pose.pos = p * self.metres;
                     self.have_pos = true;
                 }
-                return Ok(());
             }
-            Item::Quaternion => quat_from_wxyz([v[0], v[1], v[2], v[3]], code)?,
-            Item::DirectionCosines => quat_from_direction_cosines(v, code)?,
-            Item::Euler | Item::EulerExt => quat_from_euler([v[0], v[1], v[2]], code)?,
-            _ => return Ok(()),
-        };
+            Item::Euler | Item::EulerExt => {
+                let q = quat_from_euler(v, code)?;
+                self.rotation(item, q);
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// Keeps `q` if `item` outranks the orientation held so far.
+    #[inline]
+    fn rotation(&mut self, item: Item, q: Quat) {
         if orientation_rank(item) > self.rot_rank {
             self.pose.rot = q;
             self.rot_rank = orientation_rank(item);
         }
-        Ok(())
     }
 }
 
@@ -700,6 +744,16 @@ fn le_u32(b: &[u8]) -> u32 {
     u32::from_le_bytes([b[0], b[1], b[2], b[3]])
 }
 
+/// The `N` little-endian f32 at the start of `field` (which holds at least `4 × N` bytes).
+#[inline(always)]
+fn le_f32s<const N: usize>(field: &[u8]) -> [f32; N] {
+    let mut out = [0.0; N];
+    for (v, b) in out.iter_mut().zip(field.chunks_exact(4)) {
+        *v = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+    }
+    out
+}
+
 /// Decodes one binary record (the first `items.record_len()` bytes of `bytes`).
 ///
 /// The payload length comes from the output list, never from the header's size field;
@@ -710,6 +764,7 @@ fn le_u32(b: &[u8]) -> u32 {
 ///
 /// Position comes from the first of items 2 and 3; orientation from the best of items
 /// 7, 6, 4/5 ([`Item::Quaternion`] first).
+#[inline]
 pub fn decode_record(bytes: &[u8], items: &ItemList, units: LibertyUnits) -> Result<Record, RecordError> {
     let need = items.record_len();
     if bytes.len() < need {
@@ -748,14 +803,13 @@ pub fn decode_record(bytes: &[u8], items: &ItemList, units: LibertyUnits) -> Res
             Item::Timestamp => rec.timestamp_ms = le_u32(field),
             Item::FrameCount => rec.frame_count = le_u32(field),
             Item::Distortion => rec.distortion = le_u32(field) as i32,
-            _ if is_numeric(item) => {
-                let mut v = [0.0f32; 9];
-                for (slot, b) in v.iter_mut().zip(field.chunks_exact(4)) {
-                    *slot = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-                }
-                pose.add(item, &v)?;
+            Item::Position | Item::PositionExt | Item::Euler | Item::EulerExt => pose.add3(item, le_f32s(field))?,
+            Item::Quaternion => {
+                let [w, x, y, z] = le_f32s(field);
+                pose.add(item, &[w, x, y, z, 0.0, 0.0, 0.0, 0.0, 0.0])?
             }
-            _ => {}
+            Item::DirectionCosines => pose.add(item, &le_f32s(field))?,
+            Item::Space | Item::CrLf => {}
         }
     }
     rec.pose = pose.pose;

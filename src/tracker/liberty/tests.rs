@@ -56,6 +56,26 @@ fn item_codes_and_sizes() {
 }
 
 #[test]
+fn preambles_are_read_back_exactly() {
+    for a in 0..=255u8 {
+        for b in 0..=255u8 {
+            let want = Preamble::ALL.iter().copied().find(|p| p.bytes() == [a, b]);
+            assert_eq!(Preamble::from_bytes(a, b), want, "{a:#04x} {b:#04x}");
+        }
+    }
+}
+
+#[test]
+fn kept_payload_lengths_are_the_sums() {
+    for codes in [&[2u8, 4, 9][..], &[2, 4, 1], &[0], &[6, 7, 8, 11, 3, 5], &[1; 32]] {
+        let l = list(codes);
+        assert_eq!(l.payload_len(), l.items().iter().map(|i| i.size()).sum::<usize>(), "{codes:?}");
+    }
+    assert_eq!(ItemList::DAEMON.payload_len(), 28);
+    assert_eq!(ItemList::FACTORY.payload_len(), 26);
+}
+
+#[test]
 fn bytes_per_station_matches_the_spec() {
     assert_eq!(bytes_per_station(&[2, 4, 1]), 34, "factory list");
     assert_eq!(bytes_per_station(&[2, 4]), 32, "leanest useful list");
