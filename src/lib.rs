@@ -16,14 +16,19 @@
 //! - [`mocap`]: BVH and ASF/AMC readers, forward kinematics to the sites.
 //! - [`synthetic`]: the built-in performer that the simulator and benchmarks use.
 //! - [`time`]: UTC timestamps.
+//! - [`name`], [`dictionary`], [`generate`]: motion names, the motion-word dictionary, keys
+//!   generated from names (method steps 6–8).
 
+pub mod dictionary;
 pub mod frame;
+pub mod generate;
 pub mod import;
 pub mod ingest;
 pub mod key;
 pub mod labels;
 pub mod link;
 pub mod mocap;
+pub mod name;
 pub mod part;
 pub mod pattern;
 pub mod pipeline;

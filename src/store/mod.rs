@@ -23,6 +23,7 @@
 //! | `motions`         | motion id u64               | postcard [`MotionRecord`]              |
 //! | `motions_by_take` | take id u64, motion id u64  | empty                                  |
 //! | `names`           | motion id u64               | postcard `Vec<`[`NameEntry`]`>`, oldest first |
+//! | `dictionary`      | see [`crate::dictionary`]   | the motion-word dictionary (derived: rebuilt from motions) |
 //!
 //! Durability: "flushed" means sled `flush()` returned. [`Store::begin_take`] and the
 //! operator's changes (close, discard, purge, calibration, names, parameters) are flushed
@@ -40,6 +41,7 @@ pub mod schema;
 pub mod take;
 
 mod codec;
+mod dict;
 
 pub use error::StoreError;
 pub use frames::{FrameWriter, Frames, FLUSH_INTERVAL};
@@ -93,6 +95,7 @@ struct Inner {
     motions: sled::Tree,
     motions_by_take: sled::Tree,
     names: sled::Tree,
+    dictionary: sled::Tree,
     take_ids: IdAllocator,
     motion_ids: IdAllocator,
     /// The live frame writers by take, so that closing a take from anywhere writes the
@@ -153,6 +156,7 @@ impl Store {
         let motions = tree("motions")?;
         let motions_by_take = tree("motions_by_take")?;
         let names = tree("names")?;
+        let dictionary = tree("dictionary")?;
         let has_data = !takes.is_empty() || !frames.is_empty() || !motions.is_empty();
         schema::check(dir, &meta, has_data)?;
 
@@ -180,6 +184,7 @@ impl Store {
             motions,
             motions_by_take,
             names,
+            dictionary,
             take_ids,
             motion_ids,
             writers: Mutex::new(HashMap::new()),

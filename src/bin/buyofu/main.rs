@@ -3,6 +3,7 @@
 mod bench;
 mod monitor;
 mod offline;
+mod words;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -24,6 +25,10 @@ enum Command {
     Motions(offline::MotionsArgs),
     /// Recompute every key from the raw frames with new n and m (offline).
     Rekey(offline::RekeyArgs),
+    /// Show the motion-word dictionary: word pairs, counts, partial vectors (offline).
+    Dictionary(words::DictionaryArgs),
+    /// Show the motion words of the teacher names, with counts (offline).
+    Words(words::WordsArgs),
     /// Benchmarks, reported as ratios to a baseline measured in the same run.
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -40,6 +45,8 @@ fn main() -> ExitCode {
         Command::Import(a) => offline::import(a),
         Command::Motions(a) => offline::motions(a),
         Command::Rekey(a) => offline::rekey(a),
+        Command::Dictionary(a) => words::dictionary(a),
+        Command::Words(a) => words::words(a),
         Command::Bench(b) => bench::run(b),
     };
     match result {
