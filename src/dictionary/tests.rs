@@ -86,6 +86,11 @@ fn circular_mean_wraps_and_opposites_have_no_mean() {
     assert_eq!(circular_mean_level([4, 4, 0], 5), Some(4));
     assert_eq!(circular_mean_level([3, 4], 5), Some(4)); // 3.5 → half up
     assert_eq!(circular_mean_level([0, 2], 4), None);
+    // Exact halves that float error puts just below .5 (1.4999999999999998 for m = 6) still
+    // round up.
+    assert_eq!(circular_mean_level([1, 2], 6), Some(2));
+    assert_eq!(circular_mean_level([3, 4], 6), Some(4));
+    assert_eq!(circular_mean_level([4, 7], 10), Some(6));
     assert_eq!(circular_mean_level([], 5), None);
     let s = circular(0.0, 0.0, 5);
     assert!(s.mean.is_nan() && s.variance.is_infinite());

@@ -56,7 +56,17 @@ fn open(db: &Path, rebuild: bool, threshold: f64) -> anyhow::Result<(Store, Dict
 }
 
 pub fn dictionary(a: DictionaryArgs) -> anyhow::Result<ExitCode> {
-    dictionary_to(a, &mut std::io::stdout().lock())
+    quiet_broken_pipe(dictionary_to(a, &mut std::io::stdout().lock()))
+}
+
+/// Output cut short by the reader (`| head`) is not a failure.
+fn quiet_broken_pipe(r: anyhow::Result<ExitCode>) -> anyhow::Result<ExitCode> {
+    match r {
+        Err(e) if e.downcast_ref::<std::io::Error>().is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe) => {
+            Ok(ExitCode::SUCCESS)
+        }
+        r => r,
+    }
 }
 
 fn dictionary_to(a: DictionaryArgs, out: &mut impl Write) -> anyhow::Result<ExitCode> {
@@ -108,7 +118,7 @@ fn dictionary_to(a: DictionaryArgs, out: &mut impl Write) -> anyhow::Result<Exit
 }
 
 pub fn words(a: WordsArgs) -> anyhow::Result<ExitCode> {
-    words_to(a, &mut std::io::stdout().lock())
+    quiet_broken_pipe(words_to(a, &mut std::io::stdout().lock()))
 }
 
 fn words_to(a: WordsArgs, out: &mut impl Write) -> anyhow::Result<ExitCode> {
