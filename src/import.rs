@@ -128,15 +128,35 @@ pub struct Importer<'a> {
     pub store: &'a Store,
     pub cfg: &'a PipelineConfig,
     pub model: &'a StandardModel,
+    /// Store the label rows' names with the motions (false: the rows give boundaries only,
+    /// as for an evaluation's database whose names are only the ground truth).
+    pub names: bool,
+}
+
+/// A label row as cut: the take, the part (all when `None`), pipeline frames `[start,
+/// end)`, and the row's name.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CutRow {
+    pub take: TakeId,
+    pub part: Option<crate::part::Part>,
+    pub start: u64,
+    pub end: u64,
+    pub name: String,
 }
 
 impl Importer<'_> {
     /// Imports one checked file as a take. `progress` is called with frames done.
-    pub fn import(&self, c: Checked, mut progress: impl FnMut(u64)) -> Result<Outcome, ImportError> {
+    pub fn import(&self, c: Checked, progress: impl FnMut(u64)) -> Result<Outcome, ImportError> {
+        self.import_rows(c, progress).map(|(o, _)| o)
+    }
+
+    /// [`Importer::import`], also returning the label rows as cut (the ground truth of an
+    /// evaluation).
+    pub fn import_rows(&self, c: Checked, mut progress: impl FnMut(u64)) -> Result<(Outcome, Vec<CutRow>), ImportError> {
         let mut redone = None;
         if let Some(old) = self.store.find_take_by_source(&c.source)? {
             match old.state {
-                TakeState::Closed => return Ok(Outcome::Skipped { take: old.id }),
+                TakeState::Closed => return Ok((Outcome::Skipped { take: old.id }, Vec::new())),
                 TakeState::Interrupted | TakeState::Open => {
                     self.store.discard_take(old.id)?;
                     redone = Some(old.id);
@@ -160,12 +180,14 @@ impl Importer<'_> {
             Some(rec.frames.len() + 1),
         )?;
         let total = rec.frames.len() as u64;
+        let mut cut = Vec::with_capacity(c.job.rows.len());
         for r in &c.job.rows {
             let (start, end) = match r.range {
                 Some((s, e)) => (rec.frame_of(s), rec.frame_of(e).min(total)),
                 None => (0, total),
             };
-            ingest.supply(r.part, start, end, Some(r.name.clone()));
+            ingest.supply(r.part, start, end, self.names.then(|| r.name.clone()));
+            cut.push(CutRow { take, part: r.part, start, end, name: r.name.clone() });
         }
         for (i, f) in rec.frames.iter().enumerate() {
             ingest.push(f)?;
@@ -176,6 +198,6 @@ impl Importer<'_> {
         let (record, _) = ingest.finish()?;
         progress(total);
         let motions = self.store.motions_of_take(take)?.len();
-        Ok(Outcome::Imported { take, frames: record.frames, motions, redone })
+        Ok((Outcome::Imported { take, frames: record.frames, motions, redone }, cut))
     }
 }

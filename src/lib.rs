@@ -20,6 +20,7 @@
 //!   generated from names (method steps 6–8).
 
 pub mod dictionary;
+pub mod eval;
 pub mod frame;
 pub mod generate;
 pub mod import;

@@ -1,6 +1,7 @@
 //! `buyofu`: the operator's and the downstream programmer's command.
 
 mod bench;
+mod eval;
 mod monitor;
 mod offline;
 mod words;
@@ -29,6 +30,8 @@ enum Command {
     Dictionary(words::DictionaryArgs),
     /// Show the motion words of the teacher names, with counts (offline).
     Words(words::WordsArgs),
+    /// The paper's Table 1: search every name of a database with a teacher dictionary.
+    Eval(eval::Args),
     /// Benchmarks, reported as ratios to a baseline measured in the same run.
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -47,6 +50,7 @@ fn main() -> ExitCode {
         Command::Rekey(a) => offline::rekey(a),
         Command::Dictionary(a) => words::dictionary(a),
         Command::Words(a) => words::words(a),
+        Command::Eval(a) => eval::run(a),
         Command::Bench(b) => bench::run(b),
     };
     match result {

@@ -90,7 +90,7 @@ pub fn import(a: ImportArgs) -> anyhow::Result<ExitCode> {
     let store = open_store(&a.db)?;
     let model = StandardModel::default();
     let cfg = pipeline_for(&store, &model)?;
-    let importer = Importer { store: &store, cfg: &cfg, model: &model };
+    let importer = Importer { store: &store, cfg: &cfg, model: &model, names: true };
     let total: u64 = checked.iter().map(|c| c.recording.frames.len() as u64).sum();
     let progress = bar(total, "importing");
     let (mut imported, mut skipped, mut redone, mut motions, mut frames) = (0, 0, 0, 0, 0);
