@@ -30,6 +30,7 @@ pub mod pipeline;
 pub mod rawlog;
 pub mod recording;
 pub mod rekey;
+pub mod search;
 pub mod segment;
 pub mod site;
 pub mod standardize;
