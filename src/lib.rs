@@ -36,6 +36,7 @@ pub mod pipeline;
 pub mod rawlog;
 pub mod recording;
 pub mod rekey;
+pub mod search;
 pub mod segment;
 pub mod site;
 pub mod standardize;
