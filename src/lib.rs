@@ -25,6 +25,7 @@ pub mod mocap;
 pub mod part;
 pub mod rawlog;
 pub mod recording;
+pub mod segment;
 pub mod site;
 pub mod standardize;
 pub mod store;

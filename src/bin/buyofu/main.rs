@@ -1,6 +1,7 @@
 //! `buyofu`: the operator's and the downstream programmer's command.
 
 mod bench;
+mod boundaries;
 mod monitor;
 
 use clap::{Parser, Subcommand};
@@ -20,6 +21,8 @@ enum Command {
     /// Benchmarks, reported as ratios to a baseline measured in the same run.
     #[command(subcommand)]
     Bench(bench::Bench),
+    /// Boundary F1 of the motion detector on synthetic truth and joined Shorin-ryu clips.
+    EvalBoundaries(boundaries::Args),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +34,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Monitor(a) => monitor::run(a),
         Command::Bench(b) => bench::run(b),
+        Command::EvalBoundaries(a) => boundaries::run(a),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,139 @@
+//! The boundary detector end to end: F1 floors on the synthetic performer's truth and on the
+//! joined Shorin-ryu clips (skipped with a message when `../shared/data` is absent; the
+//! environment variable `BUYOFU_DATA` points elsewhere), no allocation per frame, and the
+//! `buyofu eval-boundaries` command.
+
+use buyofu::part::Part;
+use buyofu::segment::{eval, BothMerger, DetectorConfig, PartDetector};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::path::PathBuf;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocs() -> u64 {
+    ALLOCS.with(Cell::get)
+}
+
+fn data_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("BUYOFU_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data")));
+    let sessions = dir.join("hachaj-shorinryu-techniques");
+    if sessions.is_dir() {
+        Some(dir)
+    } else {
+        println!("skipping: ../shared/data not found (looked in {})", dir.display());
+        None
+    }
+}
+
+#[test]
+fn synthetic_truth_is_found() {
+    // Measured with the defaults: 0.978 overall (head 0.90, trunk 0.95, arms and legs 1.0).
+    let r = eval::synthetic(&DetectorConfig::default(), 5, &[0], &[1], 0.0, "test");
+    assert!(r.overall.f1 >= 0.93, "{:#?}", r.overall);
+    for p in &r.parts {
+        assert!(p.score.f1 >= 0.8, "{}: {:#?}", p.part, p.score);
+        assert!(p.mean_offset.abs() <= 2.0, "{}: offset {}", p.part, p.mean_offset);
+    }
+    // The simulator's default sensor noise (1 mm, 0.1°): measured 0.97.
+    let noisy = eval::synthetic(&DetectorConfig::default(), 5, &[1], &[2], 1.0, "test");
+    assert!(noisy.overall.f1 >= 0.9, "{:#?}", noisy.overall);
+    // Scoring one tolerance tighter cannot score better.
+    let tight = eval::synthetic(&DetectorConfig::default(), 1, &[0], &[1], 0.0, "test");
+    assert!(tight.overall.tp <= r.overall.tp);
+}
+
+#[test]
+fn the_joins_of_a_shorinryu_session_are_found() {
+    let Some(data) = data_dir() else { return };
+    let dir = data.join("hachaj-shorinryu-techniques/ShoriunRiu_1");
+    let clips = eval::session_clips(&dir).unwrap();
+    assert_eq!(clips.len(), 120);
+    let s = eval::join_session(&clips).unwrap();
+    assert_eq!(s.starts.len(), 120);
+    let r = eval::score_session(&DetectorConfig::default(), 5, &s, "ShoriunRiu_1".into(), "test");
+    // Measured with the defaults: overall 0.79, pooled 0.78 (recall 0.91).
+    assert!(r.overall.f1 >= 0.7, "{:#?}", r.overall);
+    let pooled = r.pooled.unwrap();
+    assert!(pooled.f1 >= 0.7 && pooled.recall >= 0.85, "{pooled:#?}");
+}
+
+#[test]
+fn detecting_does_not_allocate_per_frame() {
+    let (frames, _) = eval::synthetic_take(2, 3, 1.0);
+    let cfg = DetectorConfig::default();
+    let mut dets: Vec<PartDetector> =
+        Part::ALL.iter().map(|p| PartDetector::new(&cfg, 30.0, p.default_sites())).collect();
+    let mut mergers: Vec<BothMerger> = dets.iter().map(|d| BothMerger::new(30.0, d.lookahead())).collect();
+    let mut found = 0;
+    let before = allocs();
+    for (i, f) in frames.iter().enumerate() {
+        let seq = i as u64;
+        for (d, m) in dets.iter_mut().zip(&mut mergers) {
+            if let Some(b) = d.push(seq, f) {
+                found += 1;
+                let _ = m.detected(b);
+            }
+            if seq % 97 == 0 {
+                let _ = m.supplied(seq);
+            }
+            while m.poll(seq).is_some() {}
+        }
+    }
+    for (d, m) in dets.iter_mut().zip(&mut mergers) {
+        while d.finish().is_some() {}
+        while m.finish().is_some() {}
+    }
+    assert_eq!(allocs() - before, 0, "allocations over {} frames", frames.len());
+    assert!(found > 50, "{found} boundaries");
+}
+
+#[test]
+fn eval_boundaries_prints_json() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_buyofu"))
+        .args(["eval-boundaries", "--data", "/nonexistent", "--seeds", "1,5", "--actors", "0", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("skipping:"));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["class"], "eval-boundaries");
+    assert_eq!(v["tol"], 5);
+    let sets = v["sets"].as_array().unwrap();
+    assert_eq!(sets.len(), 2, "{v}");
+    assert_eq!(sets[0]["role"], "tuning");
+    assert_eq!(sets[1]["role"], "held-out");
+    for s in sets {
+        assert_eq!(s["parts"].as_array().unwrap().len(), 5);
+        assert!(s["overall"]["f1"].as_f64().unwrap() > 0.9, "{s}");
+        assert!(s["overall"]["fn"].is_u64());
+    }
+}
