@@ -101,7 +101,12 @@ pub struct Prepared {
 }
 
 /// Imports teacher and database label files into a temporary database.
-pub fn prepare(teacher: &[PathBuf], database: &[PathBuf], cfg: &PipelineConfig, threshold: f64) -> Result<Prepared, EvalError> {
+pub fn prepare(
+    teacher: &[PathBuf],
+    database: &[PathBuf],
+    cfg: &PipelineConfig,
+    threshold: f64,
+) -> Result<Prepared, EvalError> {
     let dir = tempfile::tempdir().map_err(|e| EvalError::Setup(format!("temporary database: {e}")))?;
     let store = Store::open(dir.path())?;
     let model = StandardModel::default();
@@ -133,7 +138,9 @@ pub fn prepare(teacher: &[PathBuf], database: &[PathBuf], cfg: &PipelineConfig, 
     let mut per_part: [Vec<MotionId>; 5] = Default::default();
     let db: Vec<&MotionRecord> = all.iter().filter(|m| m.name.is_none()).collect();
     for m in &db {
-        let row = rows_by_span.get(&(m.take.0, m.start, m.end)).and_then(|rs| rs.iter().find(|r| r.part.is_none_or(|p| p == m.part)));
+        let row = rows_by_span
+            .get(&(m.take.0, m.start, m.end))
+            .and_then(|rs| rs.iter().find(|r| r.part.is_none_or(|p| p == m.part)));
         if let Some(r) = row {
             truth.insert(m.id, canon(&r.name));
             per_part[m.part.index()].push(m.id);
@@ -169,7 +176,9 @@ impl Prepared {
         let all_names = self.all_name_patterns(target);
         for (canon, shown) in &self.shown {
             let appearances = match target {
-                Target::Part(p) => self.per_part[p.index()].iter().filter(|id| self.truth.get(id) == Some(canon)).count(),
+                Target::Part(p) => {
+                    self.per_part[p.index()].iter().filter(|id| self.truth.get(id) == Some(canon)).count()
+                }
                 Target::Body => self.body_truth.get(canon).copied().unwrap_or(0),
             };
             if appearances == 0 {
@@ -179,7 +188,13 @@ impl Prepared {
             // a representative motion per range for the body.
             let ranked = self.retrieve(target, canon, mode, &all_names, appearances)?;
             let correct = ranked.iter().filter(|id| self.truth.get(id) == Some(canon)).count();
-            rows.push(Row { name: shown.clone(), appearances, retrieved: ranked.len(), correct, faults: ranked.len() - correct });
+            rows.push(Row {
+                name: shown.clone(),
+                appearances,
+                retrieved: ranked.len(),
+                correct,
+                faults: ranked.len() - correct,
+            });
             if matches!(mode, Mode::Ranked(_)) {
                 let full = self.retrieve(target, canon, Mode::Ranked(usize::MAX / 2), &all_names, appearances)?;
                 let rel: Vec<bool> = full.iter().map(|id| self.truth.get(id) == Some(canon)).collect();
@@ -262,7 +277,12 @@ impl Prepared {
                 if !all_names.iter().any(|(n, _)| n == canon) {
                     return Ok(Vec::new());
                 }
-                Ok(self.index.search_body_nearest(canon, all_names, reject)?.into_iter().map(|h| h.motions[0].1).collect())
+                Ok(self
+                    .index
+                    .search_body_nearest(canon, all_names, reject)?
+                    .into_iter()
+                    .map(|h| h.motions[0].1)
+                    .collect())
             }
             (Target::Body, m) => Ok(self.index.search_body(&query, m)?.into_iter().map(|h| h.motions[0].1).collect()),
         }

@@ -152,7 +152,11 @@ impl Importer<'_> {
 
     /// [`Importer::import`], also returning the label rows as cut (the ground truth of an
     /// evaluation).
-    pub fn import_rows(&self, c: Checked, mut progress: impl FnMut(u64)) -> Result<(Outcome, Vec<CutRow>), ImportError> {
+    pub fn import_rows(
+        &self,
+        c: Checked,
+        mut progress: impl FnMut(u64),
+    ) -> Result<(Outcome, Vec<CutRow>), ImportError> {
         let mut redone = None;
         if let Some(old) = self.store.find_take_by_source(&c.source)? {
             match old.state {

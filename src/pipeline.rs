@@ -307,7 +307,13 @@ impl Pipeline {
         let seq = self.history.next - 1;
         for i in 0..self.parts.len() {
             if self.cfg.boundaries != BoundaryMode::Supplied {
-                if let Some(b) = self.parts[i].detector.push(seq, &self.scratch) {
+                // The whole-body speed is the same for every part: measured once, by the
+                // first part's detector.
+                let found = match self.parts.split_at_mut(i) {
+                    ([], rest) => rest[0].detector.push(seq, &self.scratch),
+                    (done, rest) => rest[0].detector.push_following(seq, &self.scratch, &done[0].detector),
+                };
+                if let Some(b) = found {
                     self.parts[i].held.push(b);
                 }
             }

@@ -149,7 +149,12 @@ impl PartIndex {
     }
 
     /// Checks a pattern and compiles it; `None` when the part has no motions (nothing to find).
-    pub(super) fn compile(&self, part: Part, pattern: &Pattern, params: KeyParams) -> Result<Option<Compiled>, SearchError> {
+    pub(super) fn compile(
+        &self,
+        part: Part,
+        pattern: &Pattern,
+        params: KeyParams,
+    ) -> Result<Option<Compiled>, SearchError> {
         let per_site = params.per_site();
         if pattern.is_empty() || pattern.len() % per_site != 0 {
             return Err(SearchError::PatternShape { got: pattern.len(), per_site });
@@ -191,7 +196,10 @@ impl PartIndex {
                 sets.push((b.len(), Cow::Borrowed(b)));
             } else {
                 let size = letters.iter().map(|&l| self.posting(e, l).len()).sum();
-                sets.push((size, Cow::Owned(letters.iter().map(|&l| self.posting(e, l)).fold(RoaringBitmap::new(), |a, b| a | b))));
+                sets.push((
+                    size,
+                    Cow::Owned(letters.iter().map(|&l| self.posting(e, l)).fold(RoaringBitmap::new(), |a, b| a | b)),
+                ));
             }
         }
         intersect(sets, &self.alive)
@@ -205,7 +213,8 @@ impl PartIndex {
             return None;
         }
         // Most selective first, dealt round-robin, so that every group gets selective elements.
-        let mut order: Vec<(u64, usize, u8)> = c.elements.iter().map(|&(e, l)| (self.posting(e, l).len(), e, l)).collect();
+        let mut order: Vec<(u64, usize, u8)> =
+            c.elements.iter().map(|&(e, l)| (self.posting(e, l).len(), e, l)).collect();
         order.sort_unstable();
         let mut out = RoaringBitmap::new();
         for g in 0..groups {

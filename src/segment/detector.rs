@@ -250,6 +250,8 @@ pub struct PartDetector {
     /// Boundaries found by `finish`, returned one per call.
     tail: [Option<u64>; 4],
     last_speeds: (f32, f32),
+    /// The raw whole-body speed of the last frame (what a follower reuses).
+    last_body_raw: f32,
 }
 
 impl PartDetector {
@@ -288,6 +290,7 @@ impl PartDetector {
             active: None,
             tail: [None; 4],
             last_speeds: (0.0, 0.0),
+            last_body_raw: 0.0,
         }
     }
 
@@ -326,7 +329,7 @@ impl PartDetector {
     /// both in the ring), pushed into the medians. A part without a measured speed keeps
     /// its last one for a median's window, then counts as still; the body counts
     /// unmeasured sites as still.
-    fn push_speed(&mut self, a: u64, b: u64) {
+    fn push_speed(&mut self, a: u64, b: u64, shared_body: Option<f32>) {
         let dt = (b - a) as f32 / self.fps;
         let (radius, max) = (self.cfg.angular_radius_m, self.cfg.max_speed);
         let site_speed = |s: Site| Some(speed(self.poses.at(s, a)?, self.poses.at(s, b)?, dt, radius, max));
@@ -337,11 +340,14 @@ impl PartDetector {
             }
         }
         let mut body = 0.0f32;
-        if self.cfg.snap_to_body_rest {
+        if let Some(b) = shared_body {
+            body = b;
+        } else if self.cfg.snap_to_body_rest {
             for s in Site::ALL {
                 body = body.max(site_speed(s).unwrap_or(0.0));
             }
         }
+        self.last_body_raw = body;
         let part = match part {
             Some(v) => {
                 self.part_stale = 0;
@@ -365,6 +371,22 @@ impl PartDetector {
     /// seq at most [`lookahead`](Self::lookahead) frames in the past) when this frame
     /// confirms one.
     pub fn push(&mut self, seq: u64, f: &StdFrame) -> Option<u64> {
+        self.push_with(seq, f, None)
+    }
+
+    /// [`push`](Self::push) for a detector that follows `lead`, a detector of the same
+    /// configuration fed the same frame just before: the whole-body speed, the same for
+    /// every part, is taken from it instead of being measured again from all 15 sites.
+    pub fn push_following(&mut self, seq: u64, f: &StdFrame, lead: &PartDetector) -> Option<u64> {
+        let same =
+            lead.next_seq == Some(seq + 1) && lead.k == self.k + 1 && lead.cfg == self.cfg && lead.fps == self.fps;
+        if !same || self.next_seq != Some(seq) {
+            return self.push_with(seq, f, None);
+        }
+        self.push_with(seq, f, Some(lead.last_body_raw))
+    }
+
+    fn push_with(&mut self, seq: u64, f: &StdFrame, shared_body: Option<f32>) -> Option<u64> {
         if self.next_seq != Some(seq) {
             self.restart(seq);
         }
@@ -385,7 +407,7 @@ impl PartDetector {
         // The speed of frame x = k − half, from x − half (or the take's start) to k.
         let half = self.n.half;
         let x = k.checked_sub(half)?;
-        self.push_speed(x.saturating_sub(half), k);
+        self.push_speed(x.saturating_sub(half), k, shared_body);
         // The frame judged now, whose median window is complete (or as complete as the
         // take's start allows).
         let c = x.checked_sub((self.n.window / 2) as u64)?;
@@ -409,7 +431,7 @@ impl PartDetector {
             for x in first_speed..=newest {
                 let a = x.saturating_sub(half);
                 if a < newest {
-                    self.push_speed(a, newest);
+                    self.push_speed(a, newest, None);
                 } else {
                     // A take of one frame: no speed.
                     self.part_median.push(0.0);

@@ -233,13 +233,26 @@ fn ingest(seconds: f64, json: bool) -> anyhow::Result<ExitCode> {
     let take = store.begin_take("bench", Some("ingest"), TakeSource::Live { port: "bench".into() }, Some(cal), None)?;
     let mut ingest = Ingest::new(&store, take, &cfg, &model, cal, &SiteMap::default(), None)?;
     let mut lexer = FlockLexer::new(layout, Codec::new(flock::FULL_SCALE_ERC_IN), &birds)?;
-    let mut n = 0u64;
-    for &b in &bytes {
-        if let Some(f) = lexer.push(b) {
+    // As in the daemon: decoding on one thread, the pipeline and sled on another, frames
+    // crossing through a bounded crossbeam channel.
+    let (tx, rx) = crossbeam_channel::bounded::<buyofu::frame::Frame>(1024);
+    let n = std::thread::scope(|scope| -> anyhow::Result<u64> {
+        scope.spawn(move || {
+            for &b in &bytes {
+                if let Some(f) = lexer.push(b) {
+                    if tx.send(f).is_err() {
+                        break;
+                    }
+                }
+            }
+        });
+        let mut n = 0u64;
+        for f in rx {
             ingest.push(&f)?;
             n += 1;
         }
-    }
+        Ok(n)
+    })?;
     let (rec, _) = ingest.finish()?;
     let secs = start.elapsed().as_secs_f64();
     let motions = store.motions_of_take(take)?.len();
