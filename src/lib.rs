@@ -17,6 +17,7 @@
 //! - [`synthetic`]: the built-in performer that the simulator and benchmarks use.
 //! - [`time`]: UTC timestamps.
 
+pub mod daemon;
 pub mod frame;
 pub mod import;
 pub mod ingest;

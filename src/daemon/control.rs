@@ -1,0 +1,216 @@
+//! The control socket's commands (operators): takes, marks, names, calibration, status,
+//! re-keying, flush. Everything that changes capture goes through the pipeline thread
+//! ([`Op`]); what only touches the database (naming a motion, purging, discarding a take
+//! that is not open) is done here, on the blocking pool.
+
+use super::capture::{CaptureHandle, Op};
+use super::cut;
+use super::protocol::{Code, CmdResult, ProtoError, Reply};
+use super::server::{Call, Commands, Socket};
+use crate::fields;
+use crate::key::KeyParams;
+use crate::store::{MotionId, MotionRecord, StoreError, TakeId};
+use crate::time::{rfc3339_ms, utc_now_ms};
+use std::time::{Duration, Instant};
+
+/// The control socket's commands.
+///
+/// `dictionary.rebuild` belongs to the dictionary module (`buyofu::dictionary`), which adds
+/// it here when it lands: `c.add("dictionary.rebuild", crate::dictionary::rebuild_command)`,
+/// a [`super::server::Handler`] like those below; naming updates the dictionary through
+/// [`super::server::Ctx::named`]. Until then `dictionary.rebuild` is an unknown command.
+pub fn commands() -> Commands {
+    let mut c = Commands::new(Socket::Control);
+    c.add("take.start", take_start)
+        .add("take.stop", take_stop)
+        .add("take.discard", take_discard)
+        .add("take.purge", take_purge)
+        .add("mark", mark)
+        .add("name", name)
+        .add("calibrate", calibrate)
+        .add("status", status)
+        .add("rekey", rekey)
+        .add("flush", flush);
+    c
+}
+
+/// A store error as the client should see it.
+pub fn store_error(e: StoreError) -> ProtoError {
+    match e {
+        StoreError::NoTake(id) => ProtoError::new(Code::NoSuchTake, format!("no take {id}")),
+        StoreError::NoMotion(id) => ProtoError::new(Code::NoSuchMotion, format!("no basic motion {id}")),
+        e @ (StoreError::NotDiscarded { .. } | StoreError::TakeNotOpen { .. } | StoreError::TakeDiscarded(_)) => {
+            ProtoError::new(Code::BadState, e.to_string())
+        }
+        e @ StoreError::BadMotion { .. } => ProtoError::bad_argument(e.to_string()),
+        e => ProtoError::internal(format!("database: {e}")),
+    }
+}
+
+fn capture<'a>(c: &Call<'a>) -> &'a CaptureHandle {
+    &c.ctx.capture
+}
+
+fn take_start(c: &Call<'_>) -> CmdResult {
+    c.req.allow(&["actor", "label"])?;
+    let actor = c.req.str("actor")?.trim().to_string();
+    let label = c.req.opt_str("label")?.map(str::to_string);
+    capture(c).call(Op::TakeStart { actor, label, uid: c.uid }, CaptureHandle::TIMEOUT)
+}
+
+fn take_stop(c: &Call<'_>) -> CmdResult {
+    c.req.allow(&[])?;
+    capture(c).call(Op::TakeStop, CaptureHandle::TIMEOUT)
+}
+
+fn take_discard(c: &Call<'_>) -> CmdResult {
+    c.req.allow(&["take"])?;
+    let take = TakeId(c.req.u64("take")?);
+    if capture(c).shared.open_take() == Some(take) {
+        return capture(c).call(Op::Discard { take }, CaptureHandle::TIMEOUT);
+    }
+    let rec = c.ctx.store.discard_take(take).map_err(store_error)?;
+    if capture(c).shared.open_take() == Some(take) {
+        // Cannot happen (ids are never reused), but never leave a writer on a discarded take.
+        return capture(c).call(Op::Discard { take }, CaptureHandle::TIMEOUT);
+    }
+    tracing::info!("take {take} discarded by uid {:?}", c.uid);
+    Ok(Reply::ack("take.discard", fields! { "take" => take.0, "state" => rec.state.name(), "frames" => rec.frames }))
+}
+
+fn take_purge(c: &Call<'_>) -> CmdResult {
+    c.req.allow(&["take"])?;
+    let take = TakeId(c.req.u64("take")?);
+    let rec = c.ctx.store.take(take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(take)))?;
+    let motions = c.ctx.store.motions_of_take(take).map(|m| m.len()).unwrap_or(0);
+    c.ctx.store.purge_take(take).map_err(store_error)?;
+    tracing::warn!("take {take} purged by uid {:?}: {} frames and {motions} motions deleted", c.uid, rec.frames);
+    Ok(Reply::ack("take.purge", fields! { "take" => take.0, "frames" => rec.frames, "motions" => motions }))
+}
+
+fn mark(c: &Call<'_>) -> CmdResult {
+    c.req.allow(&["part"])?;
+    let part = c.req.opt_part("part")?;
+    capture(c).call(Op::Mark { part }, CaptureHandle::TIMEOUT)
+}
+
+fn name(c: &Call<'_>) -> CmdResult {
+    let r = c.req;
+    if r.has("motion") {
+        r.allow(&["motion", "name"])?;
+        let id = MotionId(r.u64("motion")?);
+        let name = r.str("name")?.trim().to_string();
+        let store = &c.ctx.store;
+        let before = store.motion(id).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoMotion(id)))?;
+        let ms = utc_now_ms();
+        store.set_name(id, &name, c.uid, ms).map_err(store_error)?;
+        let history = store.name_history(id).map_err(store_error)?;
+        let rec = store.motion(id).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoMotion(id)))?;
+        run_hooks(c, &[rec]);
+        tracing::info!("motion {id} named {name:?} by uid {:?}", c.uid);
+        return Ok(Reply::ack(
+            "name",
+            fields! {
+                "motion" => id.0, "name" => name, "previous" => before.name, "named" => rfc3339_ms(ms),
+                "history" => history.len(),
+            },
+        ));
+    }
+    if !r.has("take") {
+        return Err(ProtoError::bad_argument(
+            "name: give \"motion\" and \"name\" (to name one basic motion), or \"take\", \"from\", \"to\" and \
+             \"name\" (to name a range of a take's frames, end exclusive)",
+        ));
+    }
+    r.allow(&["take", "part", "from", "to", "name"])?;
+    let take = TakeId(r.u64("take")?);
+    let part = r.opt_part("part")?;
+    let (from, to) = (r.u64("from")?, r.u64("to")?);
+    let name = r.str("name")?.trim().to_string();
+    if to < from.saturating_add(2) {
+        return Err(ProtoError::bad_argument(format!(
+            "name: frames {from}..{to} (end exclusive) hold fewer than the 2 frames a key needs"
+        )));
+    }
+    let store = &c.ctx.store;
+    let rec = store.take(take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(take)))?;
+    let reply = if capture(c).shared.open_take() == Some(take) {
+        capture(c).call(Op::NameRange { take, part, from, to, name: name.clone(), uid: c.uid }, CaptureHandle::TIMEOUT)?
+    } else {
+        let cfg = c.ctx.pipeline();
+        let stored = cut::name_range(store, &rec, part, from, to, &name, c.uid, &cfg, &c.ctx.model, &c.ctx.sites)?;
+        let ids: Vec<u64> = stored.iter().map(|m| m.id.0).collect();
+        Reply::ack(
+            "name",
+            fields! {
+                "take" => take.0, "part" => part.map(|p| p.name()), "frames" => [from, to], "name" => name,
+                "pending" => false, "motions" => ids,
+            },
+        )
+    };
+    let ids: Vec<MotionId> = reply
+        .fields
+        .get("motions")
+        .and_then(|m| m.as_array())
+        .map(|a| a.iter().filter_map(|v| v.as_u64()).map(MotionId).collect())
+        .unwrap_or_default();
+    let named: Vec<MotionRecord> = ids.iter().filter_map(|&id| store.motion(id).ok().flatten()).collect();
+    if !named.is_empty() {
+        run_hooks(c, &named);
+    }
+    tracing::info!("take {take} frames {from}..{to} named {name:?} by uid {:?}", c.uid);
+    Ok(reply)
+}
+
+fn run_hooks(c: &Call<'_>, named: &[MotionRecord]) {
+    for h in &c.ctx.named {
+        h(c.ctx, named);
+    }
+}
+
+fn calibrate(c: &Call<'_>) -> CmdResult {
+    c.req.allow(&["actor"])?;
+    let actor = c.req.str("actor")?.trim().to_string();
+    let wait = Duration::from_secs_f64(c.ctx.config.capture.calibration_timeout_s) + Duration::from_secs(5);
+    capture(c).call(Op::Calibrate { actor, uid: c.uid }, wait)
+}
+
+fn status(c: &Call<'_>) -> CmdResult {
+    c.req.allow(&[])?;
+    capture(c).call(Op::Status, CaptureHandle::TIMEOUT)
+}
+
+fn flush(c: &Call<'_>) -> CmdResult {
+    c.req.allow(&[])?;
+    capture(c).call(Op::Flush, CaptureHandle::TIMEOUT)
+}
+
+fn rekey(c: &Call<'_>) -> CmdResult {
+    c.req.allow(&["n", "m"])?;
+    let (n, m) = (c.req.u64("n")?, c.req.u64("m")?);
+    let params = KeyParams::new(n.min(usize::MAX as u64) as usize, m.min(255) as u8)
+        .map_err(|e| ProtoError::bad_argument(format!("rekey: {e}")))?;
+    capture(c).call(Op::BeginRekey, CaptureHandle::TIMEOUT)?;
+    let cfg = c.ctx.pipeline();
+    let ranges = cfg.ranges_or_default(&c.ctx.model);
+    let mut last = Instant::now();
+    let started = Instant::now();
+    let result = crate::rekey::rekey(&c.ctx.store, params, ranges, &cfg, &c.ctx.model, |done, total| {
+        if last.elapsed() >= Duration::from_millis(100) || done == total {
+            last = Instant::now();
+            c.push(Reply::new("PROGRESS", fields! { "cmd" => "rekey", "done" => done, "total" => total }));
+        }
+    });
+    let ok = result.is_ok();
+    let end = capture(c).call(Op::EndRekey { params: ok.then_some(params) }, CaptureHandle::TIMEOUT);
+    let report = result.map_err(|e| ProtoError::internal(format!("rekey: {e}")))?;
+    end?;
+    tracing::info!("re-keyed with n = {n}, m = {m} by uid {:?}: {report:?}", c.uid);
+    Ok(Reply::ack(
+        "rekey",
+        fields! {
+            "n" => n, "m" => m, "takes" => report.takes, "motions" => report.motions, "skipped" => report.skipped,
+            "seconds" => (started.elapsed().as_secs_f64() * 1000.0).round() / 1000.0,
+        },
+    ))
+}

@@ -1,0 +1,241 @@
+//! The JSON shapes of takes, motions, frames and calibrations (docs/PROTOCOL.md).
+//!
+//! Units are the Conventions': positions in metres, orientations unit quaternions written
+//! `[x, y, z, w]`; raw frames in the tracker frame (+X forward, +Y right, +Z down),
+//! standardized ones per site in the standardized frames (+Z up). Times are UTC RFC 3339.
+
+use super::capture::LiveFrame;
+use crate::frame::Frame;
+use crate::site::{Site, SiteMap};
+use crate::standardize::{Calibration, StdFrame};
+use crate::store::{MotionRecord, NameEntry, TakeRecord};
+use crate::time::rfc3339_ms;
+use serde_json::{json, Value};
+use std::fmt::Write;
+
+pub fn take(t: &TakeRecord) -> Value {
+    json!({
+        "id": t.id.0,
+        "actor": t.actor,
+        "label": t.label,
+        "state": t.state.name(),
+        "frames": t.frames,
+        "started": rfc3339_ms(t.started_ms),
+        "stopped": t.stopped_ms.map(rfc3339_ms),
+        "uid": t.uid,
+        "calibrated": t.calibration.is_some(),
+        "gaps": t.gaps.iter().map(|g| json!({"after_seq": g.after_seq, "ms": g.ms})).collect::<Vec<_>>(),
+        "source": t.source,
+    })
+}
+
+pub fn motion(m: &MotionRecord) -> Value {
+    json!({
+        "id": m.id.0,
+        "take": m.take.0,
+        "part": m.part.name(),
+        "frames": [m.start, m.end],
+        "source": m.source,
+        "key": m.key.to_string(),
+        "name": m.name,
+        "named_by": m.named_by,
+        "named": m.named_ms.map(rfc3339_ms),
+    })
+}
+
+pub fn name_entry(n: &NameEntry) -> Value {
+    json!({"name": n.name, "uid": n.uid, "time": rfc3339_ms(n.ms)})
+}
+
+pub fn calibration(c: &Calibration) -> Value {
+    json!({
+        "floor_z": c.floor_z,
+        "waist_height": c.waist_height,
+        "trunk_length": c.trunk_length,
+        "right_arm_length": c.right_arm_length,
+        "left_arm_length": c.left_arm_length,
+    })
+}
+
+fn num(out: &mut String, v: f32) {
+    if v.is_finite() {
+        let _ = write!(out, "{v}");
+    } else {
+        out.push_str("null");
+    }
+}
+
+fn vec3(out: &mut String, v: glam::Vec3) {
+    out.push('[');
+    num(out, v.x);
+    out.push(',');
+    num(out, v.y);
+    out.push(',');
+    num(out, v.z);
+    out.push(']');
+}
+
+fn quat(out: &mut String, q: glam::Quat) {
+    out.push('[');
+    num(out, q.x);
+    out.push(',');
+    num(out, q.y);
+    out.push(',');
+    num(out, q.z);
+    out.push(',');
+    num(out, q.w);
+    out.push(']');
+}
+
+/// `[{"site":…,"valid":…,"pos":[…],"quat":[…]}, …]`, sensor order.
+pub fn write_raw(out: &mut String, f: &Frame, sites: &SiteMap) {
+    out.push('[');
+    for (i, s) in f.samples().iter().enumerate() {
+        if i > 0 {
+            out.push(',');
+        }
+        let _ = write!(out, "{{\"site\":\"{}\",\"valid\":{},\"pos\":", sites.site(i).map_or("unmapped", |s| s.name()), s.valid);
+        vec3(out, s.pose.pos);
+        out.push_str(",\"quat\":");
+        quat(out, s.pose.rot);
+        if s.saturated {
+            out.push_str(",\"saturated\":true");
+        }
+        out.push('}');
+    }
+    out.push(']');
+}
+
+/// The standardized samples of the rig's sites, in site order.
+pub fn write_std(out: &mut String, f: &StdFrame, sites: &SiteMap) {
+    out.push('[');
+    let mut first = true;
+    for site in Site::ALL.into_iter().filter(|s| sites.index_of(*s).is_some()) {
+        if !first {
+            out.push(',');
+        }
+        first = false;
+        let s = f.get(site);
+        let _ = write!(out, "{{\"site\":\"{}\",\"valid\":{},\"pos\":", site.name(), s.valid);
+        vec3(out, s.pos);
+        out.push_str(",\"quat\":");
+        quat(out, s.rot);
+        out.push('}');
+    }
+    out.push(']');
+}
+
+/// Which form of a frame a client asked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Raw,
+    Standardized,
+}
+
+impl Kind {
+    pub fn parse(s: &str) -> Option<Kind> {
+        match s {
+            "raw" => Some(Kind::Raw),
+            "standardized" => Some(Kind::Standardized),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Raw => "raw",
+            Kind::Standardized => "standardized",
+        }
+    }
+}
+
+/// A whole `FRAME` line (with its newline) into `out`, which is cleared first.
+pub fn write_frame_line(out: &mut String, live: &LiveFrame, kind: Kind, sites: &SiteMap) {
+    out.clear();
+    out.push_str("{\"class\":\"FRAME\",");
+    write_frame_fields(out, live, kind, sites);
+    out.push_str("}\n");
+}
+
+/// The members of a frame object (no braces).
+pub fn write_frame_fields(out: &mut String, live: &LiveFrame, kind: Kind, sites: &SiteMap) {
+    match live.take {
+        Some((t, seq)) => {
+            let _ = write!(out, "\"take\":{},\"seq\":{seq},", t.0);
+        }
+        None => out.push_str("\"take\":null,\"seq\":null,"),
+    }
+    let _ = write!(out, "\"time\":\"{}\",\"kind\":\"{}\",\"sensors\":", rfc3339_ms(live.ms), kind.name());
+    match kind {
+        Kind::Raw => write_raw(out, &live.frame, sites),
+        Kind::Standardized => match &live.std {
+            Some(s) => write_std(out, s, sites),
+            None => out.push_str("null"),
+        },
+    }
+}
+
+/// A frame object as a JSON value (for `poll`).
+pub fn frame_value(live: &LiveFrame, kind: Kind, sites: &SiteMap) -> Value {
+    let mut s = String::with_capacity(4096);
+    s.push('{');
+    write_frame_fields(&mut s, live, kind, sites);
+    s.push('}');
+    serde_json::from_str(&s).unwrap_or(Value::Null)
+}
+
+/// Raw stored frames as an array of `{"seq":…,"sensors":[…]}` (for `motion`).
+pub fn raw_frames_value(frames: &[(u64, Frame)], sites: &SiteMap) -> Value {
+    let mut s = String::with_capacity(frames.len() * 1600 + 2);
+    s.push('[');
+    for (i, (seq, f)) in frames.iter().enumerate() {
+        if i > 0 {
+            s.push(',');
+        }
+        let _ = write!(s, "{{\"seq\":{seq},\"sensors\":");
+        write_raw(&mut s, f, sites);
+        s.push('}');
+    }
+    s.push(']');
+    serde_json::from_str(&s).unwrap_or(Value::Null)
+}
+
+/// Standardized frames as an array of `{"seq":…,"sensors":[…]}`.
+pub fn std_frames_value(frames: &[(u64, StdFrame)], sites: &SiteMap) -> Value {
+    let mut s = String::with_capacity(frames.len() * 1600 + 2);
+    s.push('[');
+    for (i, (seq, f)) in frames.iter().enumerate() {
+        if i > 0 {
+            s.push(',');
+        }
+        let _ = write!(s, "{{\"seq\":{seq},\"sensors\":");
+        write_std(&mut s, f, sites);
+        s.push('}');
+    }
+    s.push(']');
+    serde_json::from_str(&s).unwrap_or(Value::Null)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::{Pose, Sample};
+
+    #[test]
+    fn frames_are_valid_json_even_with_odd_numbers() {
+        let mut f = Frame::new(3);
+        f.samples_mut()[0] = Sample::valid(Pose { pos: glam::Vec3::new(0.5, f32::NAN, -1.25), rot: glam::Quat::IDENTITY });
+        let live = LiveFrame { take: Some((crate::store::TakeId(2), 7)), ms: 0, frame: f, std: None };
+        let sites = SiteMap::default_for(3);
+        let mut s = String::new();
+        write_frame_line(&mut s, &live, Kind::Raw, &sites);
+        let v: Value = serde_json::from_str(&s).unwrap();
+        assert_eq!(v["class"], "FRAME");
+        assert_eq!(v["seq"], 7);
+        assert_eq!(v["sensors"][0]["pos"], json!([0.5, null, -1.25]));
+        assert_eq!(v["sensors"][2]["site"], "waist");
+        write_frame_line(&mut s, &live, Kind::Standardized, &sites);
+        let v: Value = serde_json::from_str(&s).unwrap();
+        assert!(v["sensors"].is_null());
+    }
+}

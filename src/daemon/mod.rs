@@ -1,0 +1,213 @@
+//! `buyofud`: link → pipeline → store running continuously, with a control socket for
+//! operators and a query socket for downstream programs (docs/PROTOCOL.md).
+//!
+//! Threads (DESIGN.md, Conventions): the link is a tokio task; its frames cross to the
+//! pipeline thread ([`capture`]) through a bounded crossbeam channel; the pipeline thread
+//! writes sled and publishes to watchers through a tokio broadcast channel; the sockets
+//! are tokio tasks ([`server`]), whose handlers run on tokio's blocking pool.
+//!
+//! - [`config`]: `buyofu.toml`.
+//! - [`protocol`]: JSON lines, `VERSION`, `ERROR` codes, requests and their arguments.
+//! - [`sockets`]: run directory and socket files, modes and group, stale and live sockets,
+//!   socket activation.
+//! - [`server`]: connections and command dispatch; [`control`] and [`query`]: the
+//!   commands; [`watch`]: pushed events.
+//! - [`capture`]: the pipeline thread; [`live`]: one take, raw first; [`cut`]: motions
+//!   from stored frames; [`actors`]: calibrations; [`json`]: the objects' shapes.
+
+pub mod actors;
+pub mod capture;
+pub mod config;
+pub mod control;
+pub mod cut;
+pub mod json;
+pub mod live;
+pub mod protocol;
+pub mod query;
+pub mod server;
+pub mod sockets;
+pub mod watch;
+
+use anyhow::Context;
+use config::Config;
+use std::path::PathBuf;
+use std::sync::{Arc, RwLock};
+
+/// Runs the daemon until SIGTERM or SIGINT; then closes the open take, flushes and
+/// returns. Call before any other thread is started (socket activation reads and unsets
+/// the environment).
+pub fn run(config: Config) -> anyhow::Result<()> {
+    config.validate()?;
+    let activated = sockets::take_activated()?;
+    let gid = sockets::group_gid(&config.daemon.socket_group)?;
+    let model = config.standard_model()?;
+    let sites = config.site_map()?;
+
+    // The database first: its lock keeps a second daemon off it.
+    let db = &config.daemon.db;
+    std::fs::create_dir_all(db).with_context(|| format!("creating the database directory {}", db.display()))?;
+    let opts = crate::store::StoreOptions { block_frames: config.capture.block_frames };
+    let store = crate::store::Store::open_with(db, opts)?;
+    for t in store.recovered() {
+        tracing::warn!("take {t} was open when the daemon last stopped: it is now interrupted");
+    }
+    let mut pipeline = config.pipeline();
+    match store.params()? {
+        Some((p, r)) => {
+            if (p.n, p.m) != (pipeline.n, pipeline.m) || pipeline.ranges.is_some_and(|cr| cr != r) {
+                tracing::warn!(
+                    "the database is keyed with n = {}, m = {} (and its ranges); the configuration's pipeline settings \
+                     differ: the database's are used (change them with rekey)",
+                    p.n,
+                    p.m
+                );
+            }
+            pipeline.n = p.n;
+            pipeline.m = p.m;
+            pipeline.ranges = Some(r);
+        }
+        None => store.set_params(pipeline.key_params()?, pipeline.ranges_or_default(&model))?,
+    }
+
+    // The sockets, before the device is touched: a refused start leaves it alone.
+    let (control_l, query_l, bound) = listeners(&config, activated, gid)?;
+
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .thread_name("buyofud")
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")?;
+    let result = rt.block_on(serve(config, store, model, sites, pipeline, control_l, query_l));
+    // A handler still waiting (a calibrate) must not hold the exit up.
+    rt.shutdown_timeout(std::time::Duration::from_secs(2));
+    for p in bound {
+        let _ = std::fs::remove_file(&p);
+    }
+    result
+}
+
+/// The two listeners, activated or bound; and the paths this process bound (removed at
+/// exit).
+fn listeners(
+    config: &Config,
+    activated: sockets::Activated,
+    gid: Option<u32>,
+) -> anyhow::Result<(std::os::unix::net::UnixListener, std::os::unix::net::UnixListener, Vec<PathBuf>)> {
+    let mut bound = Vec::new();
+    if activated.control.is_none() || activated.query.is_none() {
+        sockets::prepare_run_dir(&config.daemon.run_dir, gid)?;
+    }
+    let mut take = |l: Option<std::os::unix::net::UnixListener>, path: PathBuf| -> anyhow::Result<_> {
+        match l {
+            Some(l) => {
+                tracing::info!("{}: socket-activated", path.display());
+                Ok(l)
+            }
+            None => {
+                let l = sockets::bind(&path, gid)?;
+                bound.push(path);
+                Ok(l)
+            }
+        }
+    };
+    let both = take(activated.control, config.control_socket())
+        .and_then(|control| take(activated.query, config.query_socket()).map(|query| (control, query)));
+    match both {
+        Ok((c, q)) => Ok((c, q, bound)),
+        Err(e) => {
+            for p in &bound {
+                let _ = std::fs::remove_file(p);
+            }
+            Err(e)
+        }
+    }
+}
+
+async fn serve(
+    config: Config,
+    store: crate::store::Store,
+    model: crate::standardize::StandardModel,
+    sites: crate::site::SiteMap,
+    pipeline: crate::pipeline::PipelineConfig,
+    control_l: std::os::unix::net::UnixListener,
+    query_l: std::os::unix::net::UnixListener,
+) -> anyhow::Result<()> {
+    use tokio::signal::unix::{signal, SignalKind};
+    let mut term = signal(SignalKind::terminate()).context("installing the SIGTERM handler")?;
+    let mut int = signal(SignalKind::interrupt()).context("installing the SIGINT handler")?;
+    let to_tokio = |l: std::os::unix::net::UnixListener| -> anyhow::Result<tokio::net::UnixListener> {
+        l.set_nonblocking(true)?;
+        Ok(tokio::net::UnixListener::from_std(l)?)
+    };
+    let (control_l, query_l) = (to_tokio(control_l)?, to_tokio(query_l)?);
+
+    let (tx, rx) = crossbeam_channel::bounded(config.capture.queue);
+    let link = crate::link::spawn(config.link(), tx)?;
+    let (events, _) = tokio::sync::broadcast::channel(config.watch.queue);
+    let pipeline = Arc::new(RwLock::new(pipeline));
+    let setup = capture::CaptureSetup {
+        config: config.clone(),
+        store: store.clone(),
+        model,
+        sites: sites.clone(),
+        pipeline: pipeline.clone(),
+        events: events.clone(),
+        link: link.stats.clone(),
+    };
+    let (capture, thread) = capture::spawn(setup, rx).context("starting the pipeline thread")?;
+    let ctx = Arc::new(server::Ctx {
+        config: config.clone(),
+        store,
+        model,
+        sites,
+        pipeline,
+        capture: capture.clone(),
+        link: link.stats.clone(),
+        events,
+        named: Vec::new(),
+    });
+    let tables = Arc::new(server::Tables { control: control::commands(), query: query::commands() });
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let servers = [
+        tokio::spawn(server::serve(control_l, server::Socket::Control, ctx.clone(), tables.clone(), stop_rx.clone())),
+        tokio::spawn(server::serve(query_l, server::Socket::Query, ctx.clone(), tables, stop_rx)),
+    ];
+    tracing::info!(
+        "buyofud {} serving: control {}, query {}, database {}, tracker {} ({})",
+        env!("CARGO_PKG_VERSION"),
+        config.control_socket().display(),
+        config.query_socket().display(),
+        config.daemon.db.display(),
+        config.tracker.port,
+        config.tracker.protocol
+    );
+    sockets::notify("READY=1");
+    let why = tokio::select! {
+        _ = term.recv() => "SIGTERM",
+        _ = int.recv() => "SIGINT",
+    };
+    tracing::info!("{why}: closing the open take and stopping");
+    sockets::notify("STOPPING=1");
+    capture.shared.stopping.store(true, std::sync::atomic::Ordering::Relaxed);
+    let _ = stop_tx.send(true);
+    for s in servers {
+        let _ = s.await;
+    }
+    // The take is closed (every frame flushed) before the link lets go of the device.
+    let c = capture.clone();
+    let reply = tokio::task::spawn_blocking(move || c.call(capture::Op::Shutdown, std::time::Duration::from_secs(30))).await;
+    match reply {
+        Ok(Ok(r)) => tracing::info!("pipeline thread stopped: {:?}", r.fields.get("take")),
+        Ok(Err(e)) => tracing::error!("stopping the pipeline thread: {e}"),
+        Err(e) => tracing::error!("stopping the pipeline thread: {e}"),
+    }
+    drop(ctx);
+    drop(capture);
+    let _ = tokio::task::spawn_blocking(move || thread.join()).await;
+    if let Err(e) = link.stop().await {
+        tracing::warn!("stopping the link: {e}");
+    }
+    tracing::info!("stopped");
+    Ok(())
+}

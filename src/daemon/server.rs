@@ -1,0 +1,366 @@
+//! Serving a socket: accepting, the per-connection loop, and command dispatch.
+//!
+//! Each connection is a tokio task. It greets with `VERSION`, then reads request lines
+//! (at most [`MAX_LINE`](super::protocol::MAX_LINE) bytes) and answers each in order. A
+//! command's handler is a plain function from a [`Commands`] table; it runs on tokio's
+//! blocking pool (handlers read and write sled and may wait for the pipeline thread) and
+//! may push intermediate objects (`rekey`'s `PROGRESS`) before its reply. On the query
+//! socket a connection may also `watch`: then pushed events are interleaved with replies.
+//! Every write has a deadline (`watch.stuck_ms`): a client that does not read is
+//! disconnected, so no client holds anything up.
+//!
+//! Command tables are built by [`super::control::commands`] and [`super::query::commands`];
+//! further modules add theirs to them (see those functions).
+
+use super::capture::{CaptureHandle, Event};
+use super::config::Config;
+use super::protocol::{self, Code, CmdResult, ProtoError, ReadLine, Reply, Request};
+use super::watch::Watcher;
+use crate::link::LinkStats;
+use crate::pipeline::PipelineConfig;
+use crate::site::SiteMap;
+use crate::standardize::StandardModel;
+use crate::store::{MotionRecord, Store};
+use std::collections::BTreeMap;
+use std::os::fd::AsRawFd;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, RwLock};
+use std::time::Duration;
+use tokio::io::{AsyncWriteExt, BufReader};
+use tokio::net::unix::OwnedWriteHalf;
+use tokio::net::{UnixListener, UnixStream};
+use tokio::sync::{broadcast, watch};
+
+/// Which socket a connection came in on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Socket {
+    Control,
+    Query,
+}
+
+impl Socket {
+    pub fn name(self) -> &'static str {
+        match self {
+            Socket::Control => "control",
+            Socket::Query => "query",
+        }
+    }
+}
+
+/// Called after motions were named (by `name`), e.g. to update a dictionary.
+pub type NamedHook = Box<dyn Fn(&Ctx, &[MotionRecord]) + Send + Sync>;
+
+/// Everything a handler may use.
+pub struct Ctx {
+    pub config: Config,
+    pub store: Store,
+    pub model: StandardModel,
+    pub sites: SiteMap,
+    /// The pipeline settings in force (n and m change with `rekey`).
+    pub pipeline: Arc<RwLock<PipelineConfig>>,
+    pub capture: CaptureHandle,
+    pub link: Arc<LinkStats>,
+    pub events: broadcast::Sender<Event>,
+    /// Run after each successful `name`, in order.
+    pub named: Vec<NamedHook>,
+}
+
+impl Ctx {
+    /// The pipeline settings in force.
+    pub fn pipeline(&self) -> PipelineConfig {
+        let mut p = self.pipeline.read().map(|c| c.clone()).unwrap_or_default();
+        p.fps = self.config.tracker.fps as f32;
+        p
+    }
+}
+
+/// One request being handled.
+pub struct Call<'a> {
+    pub ctx: &'a Ctx,
+    pub req: &'a Request,
+    /// The peer's uid (SO_PEERCRED).
+    pub uid: Option<u32>,
+    push: &'a (dyn Fn(Reply) + Sync),
+}
+
+impl Call<'_> {
+    /// Sends an object before the reply (it carries the request's id too).
+    pub fn push(&self, r: Reply) {
+        (self.push)(r)
+    }
+}
+
+/// A command's handler: runs on the blocking pool, returns the reply.
+pub type Handler = fn(&Call<'_>) -> CmdResult;
+
+/// The commands of one socket.
+pub struct Commands {
+    socket: Socket,
+    table: BTreeMap<&'static str, Handler>,
+}
+
+impl Commands {
+    pub fn new(socket: Socket) -> Commands {
+        Commands { socket, table: BTreeMap::new() }
+    }
+
+    /// Adds (or replaces) a command.
+    pub fn add(&mut self, name: &'static str, h: Handler) -> &mut Commands {
+        self.table.insert(name, h);
+        self
+    }
+
+    pub fn get(&self, name: &str) -> Option<Handler> {
+        self.table.get(name).copied()
+    }
+
+    pub fn names(&self) -> impl Iterator<Item = &'static str> + '_ {
+        self.table.keys().copied()
+    }
+
+    pub fn socket(&self) -> Socket {
+        self.socket
+    }
+}
+
+/// The commands of both sockets, for dispatch and for "did you mean the other socket".
+pub struct Tables {
+    pub control: Commands,
+    pub query: Commands,
+}
+
+impl Tables {
+    fn of(&self, s: Socket) -> &Commands {
+        match s {
+            Socket::Control => &self.control,
+            Socket::Query => &self.query,
+        }
+    }
+
+    fn unknown(&self, s: Socket, cmd: &str) -> ProtoError {
+        let mut names: Vec<&str> = self.of(s).names().collect();
+        if s == Socket::Query {
+            names.push("watch");
+            names.sort_unstable();
+        }
+        let other = match s {
+            Socket::Control => Socket::Query,
+            Socket::Query => Socket::Control,
+        };
+        let elsewhere = self.of(other).get(cmd).is_some() || (other == Socket::Query && cmd == "watch");
+        let hint = if elsewhere { format!(" ({cmd} is a command of the {} socket)", other.name()) } else { String::new() };
+        ProtoError::new(
+            Code::UnknownCommand,
+            format!("unknown command \"{cmd}\" on the {} socket{hint}; its commands: {}", s.name(), names.join(", ")),
+        )
+    }
+}
+
+/// Accepts connections until `shutdown` turns true.
+pub async fn serve(
+    listener: UnixListener,
+    socket: Socket,
+    ctx: Arc<Ctx>,
+    tables: Arc<Tables>,
+    mut shutdown: watch::Receiver<bool>,
+) {
+    let clients = Arc::new(AtomicUsize::new(0));
+    loop {
+        tokio::select! {
+            r = listener.accept() => match r {
+                Ok((stream, _)) => {
+                    let conn = Conn {
+                        ctx: ctx.clone(),
+                        tables: tables.clone(),
+                        socket,
+                        shutdown: shutdown.clone(),
+                        clients: clients.clone(),
+                    };
+                    tokio::spawn(conn.run(stream));
+                }
+                Err(e) => {
+                    // EMFILE and the like: wait a little rather than spin.
+                    tracing::warn!("{} socket: accept: {e}", socket.name());
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
+            },
+            _ = shutdown.changed() => break,
+        }
+    }
+}
+
+/// The writing half, every write under the stuck deadline.
+pub struct Out {
+    wr: OwnedWriteHalf,
+    stuck: Duration,
+}
+
+impl Out {
+    pub async fn send(&mut self, line: &str) -> std::io::Result<()> {
+        match tokio::time::timeout(self.stuck, self.wr.write_all(line.as_bytes())).await {
+            Ok(r) => r,
+            Err(_) => Err(std::io::Error::new(std::io::ErrorKind::TimedOut, "the client takes no data")),
+        }
+    }
+}
+
+struct Conn {
+    ctx: Arc<Ctx>,
+    tables: Arc<Tables>,
+    socket: Socket,
+    shutdown: watch::Receiver<bool>,
+    clients: Arc<AtomicUsize>,
+}
+
+/// Decrements the client count when the connection ends.
+struct Counted(Arc<AtomicUsize>);
+
+impl Drop for Counted {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
+enum Step {
+    Line(std::io::Result<ReadLine>),
+    Event(Result<Event, broadcast::error::RecvError>),
+    Stop,
+}
+
+impl Conn {
+    async fn run(mut self, stream: UnixStream) {
+        let _counted = Counted(self.clients.clone());
+        let n = self.clients.fetch_add(1, Ordering::Relaxed) + 1;
+        let uid = stream.peer_cred().ok().map(|c| c.uid());
+        let fd = stream.as_raw_fd();
+        let (rd, wr) = stream.into_split();
+        let mut out = Out { wr, stuck: Duration::from_millis(self.ctx.config.watch.stuck_ms) };
+        if n > self.ctx.config.daemon.max_clients {
+            let e = ProtoError::new(
+                Code::Busy,
+                format!("{} clients are connected to the {} socket, the most allowed", n - 1, self.socket.name()),
+            );
+            let _ = out.send(&protocol::error_line(None, &e)).await;
+            return;
+        }
+        tracing::debug!("{} socket: client uid {uid:?} connected", self.socket.name());
+        if out.send(&protocol::version_line(self.socket.name())).await.is_err() {
+            return;
+        }
+        let mut rd = BufReader::with_capacity(16 * 1024, rd);
+        let mut buf = Vec::with_capacity(1024);
+        let mut watcher: Option<Watcher> = None;
+        let mut text = String::with_capacity(4096);
+        loop {
+            let step = tokio::select! {
+                biased;
+                _ = self.shutdown.changed() => Step::Stop,
+                r = protocol::read_line(&mut rd, &mut buf) => Step::Line(r),
+                ev = async { watcher.as_mut().expect("guarded").recv().await }, if watcher.is_some() => Step::Event(ev),
+            };
+            let ok = match step {
+                Step::Stop => false,
+                Step::Line(Ok(ReadLine::Line)) => {
+                    let ok = if buf.iter().all(|b| b.is_ascii_whitespace()) {
+                        true
+                    } else {
+                        self.request(&buf, uid, fd, &mut out, &mut watcher).await
+                    };
+                    buf.clear();
+                    ok
+                }
+                Step::Line(Ok(ReadLine::TooLong)) => {
+                    let e = ProtoError::new(
+                        Code::LineTooLong,
+                        format!(
+                            "the request line is longer than {} bytes; closing the connection",
+                            protocol::MAX_LINE
+                        ),
+                    );
+                    let _ = out.send(&protocol::error_line(None, &e)).await;
+                    false
+                }
+                Step::Line(Ok(ReadLine::Eof)) | Step::Line(Err(_)) => false,
+                Step::Event(ev) => match watcher.as_mut() {
+                    None => true,
+                    Some(w) => match w.render(ev, &self.ctx.sites, &mut text) {
+                        None => false,
+                        Some(false) => true,
+                        Some(true) => match out.send(&text).await {
+                            Ok(()) => true,
+                            Err(e) => {
+                                tracing::info!("query socket: watcher uid {uid:?} disconnected: {e}");
+                                false
+                            }
+                        },
+                    },
+                },
+            };
+            if !ok {
+                break;
+            }
+        }
+        tracing::debug!("{} socket: client uid {uid:?} gone", self.socket.name());
+    }
+
+    /// Answers one request line; false when the connection must close.
+    async fn request(
+        &mut self,
+        line: &[u8],
+        uid: Option<u32>,
+        fd: i32,
+        out: &mut Out,
+        watcher: &mut Option<Watcher>,
+    ) -> bool {
+        let req = match Request::parse(line) {
+            Ok(r) => r,
+            Err(bad) => return out.send(&protocol::error_line(bad.id.as_ref(), &bad.error)).await.is_ok(),
+        };
+        let id = req.id.clone();
+        if self.socket == Socket::Query && req.cmd == "watch" {
+            let r = super::watch::configure(&req, watcher, &self.ctx, fd);
+            return out.send(&result_line(id.as_ref(), r)).await.is_ok();
+        }
+        let Some(handler) = self.tables.of(self.socket).get(&req.cmd) else {
+            let e = self.tables.unknown(self.socket, &req.cmd);
+            return out.send(&protocol::error_line(id.as_ref(), &e)).await.is_ok();
+        };
+        let (ptx, mut prx) = tokio::sync::mpsc::unbounded_channel::<Reply>();
+        let ctx = self.ctx.clone();
+        let cmd = req.cmd.clone();
+        let mut task = tokio::task::spawn_blocking(move || {
+            let push = move |r: Reply| {
+                let _ = ptx.send(r);
+            };
+            handler(&Call { ctx: &ctx, req: &req, uid, push: &push })
+        });
+        let result = loop {
+            tokio::select! {
+                r = &mut task => break r,
+                Some(p) = prx.recv() => {
+                    if out.send(&protocol::line(p.class, id.as_ref(), &p.fields)).await.is_err() {
+                        // The client left; the handler finishes on its own.
+                        return false;
+                    }
+                }
+            }
+        };
+        while let Ok(p) = prx.try_recv() {
+            if out.send(&protocol::line(p.class, id.as_ref(), &p.fields)).await.is_err() {
+                return false;
+            }
+        }
+        let r = result.unwrap_or_else(|e| {
+            tracing::error!("{cmd}: the handler failed: {e}");
+            Err(ProtoError::internal(format!("{cmd}: the daemon failed handling this request (a bug: see its log)")))
+        });
+        out.send(&result_line(id.as_ref(), r)).await.is_ok()
+    }
+}
+
+fn result_line(id: Option<&serde_json::Value>, r: CmdResult) -> String {
+    match r {
+        Ok(reply) => protocol::line(reply.class, id, &reply.fields),
+        Err(e) => protocol::error_line(id, &e),
+    }
+}
