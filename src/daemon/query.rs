@@ -32,8 +32,17 @@ pub fn commands() -> Commands {
 }
 
 fn motion(c: &Call<'_>) -> CmdResult {
-    c.req.allow(&["id", "frames"])?;
-    let id = MotionId(c.req.u64("id")?);
+    c.req.allow(&["motion", "frames"])?;
+    // The motion's id is `motion`; without it, an integer request `id` names the motion
+    // (`{"cmd":"motion","id":12}`), and is echoed as always.
+    let id = match (c.req.opt_u64("motion")?, c.req.id.as_ref().and_then(|v| v.as_u64())) {
+        (Some(m), _) | (None, Some(m)) => MotionId(m),
+        (None, None) => {
+            return Err(ProtoError::bad_argument(
+                "motion: give the basic motion's id as \"motion\" (or as an integer request \"id\")",
+            ))
+        }
+    };
     let kind = c.req.opt_choice("frames", &["raw", "standardized"])?.and_then(Kind::parse);
     let store = &c.ctx.store;
     let m = store.motion(id).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoMotion(id)))?;
