@@ -45,8 +45,10 @@ pub struct LiveTake {
     pub motions: u64,
     /// Gaps recorded so far.
     pub gaps: u64,
-    /// The device was lost after this seq, at this time.
-    lost: Option<(u64, Instant)>,
+    /// The device was lost after this seq, whose frame came at this monotonic ns; and when.
+    lost: Option<(u64, u64, Instant)>,
+    /// Monotonic ns of the last frame.
+    last_ns: u64,
 }
 
 impl LiveTake {
@@ -72,6 +74,7 @@ impl LiveTake {
             motions: 0,
             gaps: 0,
             lost: None,
+            last_ns: 0,
         };
         if let Some(cal) = rec.calibration {
             t.start_cutting(cal, cfg, model, sites)?;
@@ -123,6 +126,7 @@ impl LiveTake {
         let seq = self.next_seq;
         self.writer.append(seq, frame)?;
         self.next_seq += 1;
+        self.last_ns = frame.received_ns;
         if let Some(c) = &mut self.cutter {
             c.pipeline.push(frame, &mut c.cut);
         }
@@ -175,14 +179,19 @@ impl LiveTake {
     /// The device was lost: remembered to record the gap when it comes back.
     pub fn lost(&mut self) {
         if self.lost.is_none() {
-            self.lost = Some((self.next_seq.saturating_sub(1), Instant::now()));
+            self.lost = Some((self.next_seq.saturating_sub(1), self.last_ns, Instant::now()));
         }
     }
 
-    /// The device is back: the gap is recorded (durable with the next flush). Returns it.
+    /// The device is back (its first frame is in): the gap is recorded, durable with the
+    /// next flush, as the time between the frames on either side of it. Returns it.
     pub fn reconnected(&mut self, store: &Store) -> Result<Option<(u64, u64)>, IngestError> {
-        let Some((after, at)) = self.lost.take() else { return Ok(None) };
-        let ms = at.elapsed().as_millis() as u64;
+        let Some((after, before_ns, at)) = self.lost.take() else { return Ok(None) };
+        let ms = if self.next_seq > after + 1 && before_ns > 0 && self.last_ns > before_ns {
+            (self.last_ns - before_ns) / 1_000_000
+        } else {
+            at.elapsed().as_millis() as u64
+        };
         store.record_gap(self.id, after, ms)?;
         self.gaps += 1;
         Ok(Some((after, ms)))
@@ -196,7 +205,7 @@ impl LiveTake {
         }
         self.writer.flush()?;
         self.commit(store, out)?;
-        if let Some((after, at)) = self.lost.take() {
+        if let Some((after, _, at)) = self.lost.take() {
             // Still lost at the end: the gap runs to the end of the take.
             store.record_gap(self.id, after, at.elapsed().as_millis() as u64)?;
         }
