@@ -4,7 +4,7 @@
 
 mod daemon_util;
 
-use daemon_util::{calibrate, Rig, RigOptions};
+use daemon_util::{assert_shape, calibrate, doc_examples, example, Rig, RigOptions};
 use serde_json::json;
 use std::time::Duration;
 
@@ -24,6 +24,9 @@ fn unplug_during_a_take_records_a_gap_and_the_take_goes_on() {
     assert!(lost["reason"].is_string() && lost["port"].is_string() && lost["time"].is_string(), "{lost}");
     let back = w.wait_push("DEVICE", Duration::from_secs(5));
     assert_eq!(back["event"], "reconnected", "{back}");
+    let doc = doc_examples();
+    assert_shape(example(&doc, "push", "DEVICE"), &lost, "DEVICE");
+    assert_shape(example(&doc, "push", "DEVICE.reconnected"), &back, "DEVICE");
     std::thread::sleep(Duration::from_millis(700));
     let status = c.ok(json!({"cmd": "status"}));
     assert_eq!((status["take"]["id"].clone(), status["take"]["gaps"].clone()), (json!(1), json!(1)), "{status}");

@@ -4,7 +4,7 @@
 
 mod daemon_util;
 
-use daemon_util::{calibrate, Client, Rig, RigOptions};
+use daemon_util::{assert_shape, calibrate, doc_examples, example, Client, Rig, RigOptions};
 use serde_json::json;
 use std::os::fd::AsRawFd;
 use std::os::unix::net::UnixStream;
@@ -70,6 +70,7 @@ fn stuck_and_slow_watchers_do_not_slow_capture() {
     let lags = slow_reader.join().unwrap();
     assert!(!lags.is_empty(), "the slow watcher got no LAG");
     assert!(lags.iter().all(|l| l["dropped"].as_u64().unwrap() > 0), "{lags:?}");
+    assert_shape(example(&doc_examples(), "push", "LAG"), &lags[0], "LAG");
     // The stuck watcher was disconnected: what it has buffered ends with the close.
     let lines = stuck.read_to_close(Duration::from_secs(3)).expect("the stuck watcher was disconnected");
     assert!(!lines.is_empty());
