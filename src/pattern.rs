@@ -38,7 +38,11 @@ impl Pattern {
             .map(|c| match c {
                 b'-' => Ok(None),
                 b'A'..=b'Z' if c - b'A' < p.m => Ok(Some(c - b'A')),
-                _ => Err(err(format!("'{}' is neither '-' nor a level letter A–{}", c as char, (b'A' + p.m - 1) as char))),
+                _ => Err(err(format!(
+                    "'{}' is neither '-' nor a level letter A–{}",
+                    c as char,
+                    (b'A' + p.m - 1) as char
+                ))),
             })
             .collect::<Result<Vec<_>, _>>()
             .map(Pattern::new)

@@ -37,7 +37,12 @@ fn check_config_validates_and_names_what_is_wrong() {
         &format!("{d}/run"),
     ]);
     assert_eq!(code, 0, "{err}");
-    for want in ["port = \"/tmp/tty-x\"", "protocol = \"flock\"", &format!("db = \"{d}/db\""), &format!("run_dir = \"{d}/run\"")] {
+    for want in [
+        "port = \"/tmp/tty-x\"",
+        "protocol = \"flock\"",
+        &format!("db = \"{d}/db\""),
+        &format!("run_dir = \"{d}/run\""),
+    ] {
         assert!(out.contains(want), "{want} not in {out}");
     }
 

@@ -96,8 +96,12 @@ fn every_example_of_the_protocol_document_gets_a_reply_of_its_shape() {
     doc.send(&mut c, "take.purge");
 
     // The error examples, on the socket each names.
-    let errors: Vec<String> =
-        doc.all.iter().filter(|e| e.role == "request" && e.label.starts_with("error.")).map(|e| e.label.clone()).collect();
+    let errors: Vec<String> = doc
+        .all
+        .iter()
+        .filter(|e| e.role == "request" && e.label.starts_with("error."))
+        .map(|e| e.label.clone())
+        .collect();
     for label in errors {
         let on_query = label.starts_with("error.query.");
         doc.send(if on_query { &mut q } else { &mut c }, &label);
@@ -108,7 +112,8 @@ fn every_example_of_the_protocol_document_gets_a_reply_of_its_shape() {
         doc.all.iter().filter(|e| e.role == "request").map(|e| e.label.clone()).collect();
     assert_eq!(documented, doc.sent, "requests documented but not exercised, or exercised but not documented");
     let codes: BTreeSet<&str> = buyofu::daemon::protocol::Code::ALL.iter().map(|c| c.as_str()).collect();
-    let text = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/PROTOCOL.md")).unwrap();
+    let text =
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/PROTOCOL.md")).unwrap();
     for code in &codes {
         assert!(text.contains(&format!("`{code}`")), "error code {code} is not documented");
     }

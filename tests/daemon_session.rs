@@ -123,7 +123,8 @@ fn operator_session_gives_the_motions_of_the_stored_frames() {
     assert_eq!(hist["motion"]["name"], "Hikite > SeikenChudanTsuki");
     assert_eq!(hist["history"].as_array().unwrap().len(), 2);
     assert_eq!(hist["history"][0]["uid"], 0);
-    let ranged = c.ok(json!({"cmd": "name", "take": 1, "part": "right_arm", "from": a, "to": b, "name": "Jodan > Gedan"}));
+    let ranged =
+        c.ok(json!({"cmd": "name", "take": 1, "part": "right_arm", "from": a, "to": b, "name": "Jodan > Gedan"}));
     let rid = ranged["motions"][0].as_u64().unwrap();
     let r = q.ok(json!({"cmd": "motion", "motion": rid}));
     assert_eq!(r["motion"]["source"], "label");
@@ -153,7 +154,8 @@ fn operator_session_gives_the_motions_of_the_stored_frames() {
     let store = Store::open(&rig.db).unwrap();
     let take = store.take(TakeId(1)).unwrap().unwrap();
     let cfg = PipelineConfig { boundaries: BoundaryMode::Supplied, ..PipelineConfig::default() };
-    let mut p = Pipeline::new(&cfg, &StandardModel::default(), take.calibration.unwrap(), &SiteMap::default(), None).unwrap();
+    let mut p =
+        Pipeline::new(&cfg, &StandardModel::default(), take.calibration.unwrap(), &SiteMap::default(), None).unwrap();
     let mut cut = Vec::new();
     for r in store.frames(TakeId(1)) {
         let (seq, f) = r.unwrap();
@@ -199,7 +201,8 @@ fn a_take_of_an_uncalibrated_actor_stores_raw_frames_and_cuts_once_calibrated() 
     let later = c.ok(json!({"cmd": "name", "take": 1, "part": "head", "from": at, "to": at + 9, "name": "Mae > Yoko"}));
     assert_eq!(later["pending"], true);
     // A range already stored is cut at once.
-    let past = c.ok(json!({"cmd": "name", "take": 1, "part": "legs", "from": from, "to": at, "name": "Zenkutsu > Kiba"}));
+    let past =
+        c.ok(json!({"cmd": "name", "take": 1, "part": "legs", "from": from, "to": at, "name": "Zenkutsu > Kiba"}));
     assert_eq!((past["pending"].clone(), past["motions"].as_array().unwrap().len()), (json!(false), 1));
     sleep_ms(600);
     let stop = c.ok(json!({"cmd": "take.stop"}));

@@ -13,7 +13,7 @@ use super::config::Config;
 use super::cut;
 use super::json;
 use super::live::LiveTake;
-use super::protocol::{Code, CmdResult, ProtoError, Reply};
+use super::protocol::{CmdResult, Code, ProtoError, Reply};
 use crate::fields;
 use crate::frame::{Frame, MAX_SENSORS};
 use crate::ingest::IngestError;
@@ -93,20 +93,40 @@ impl Shared {
 /// What the control socket asks of the pipeline thread.
 #[derive(Debug)]
 pub enum Op {
-    TakeStart { actor: String, label: Option<String>, uid: Option<u32> },
+    TakeStart {
+        actor: String,
+        label: Option<String>,
+        uid: Option<u32>,
+    },
     TakeStop,
     /// Discard a take that is (or was, a moment ago) the open one.
-    Discard { take: TakeId },
-    Mark { part: Option<Part> },
+    Discard {
+        take: TakeId,
+    },
+    Mark {
+        part: Option<Part>,
+    },
     /// Name frames `[from, to)` of the open take (or, if it was closed meanwhile, its
     /// stored frames).
-    NameRange { take: TakeId, part: Option<Part>, from: u64, to: u64, name: String, uid: Option<u32> },
-    Calibrate { actor: String, uid: Option<u32> },
+    NameRange {
+        take: TakeId,
+        part: Option<Part>,
+        from: u64,
+        to: u64,
+        name: String,
+        uid: Option<u32>,
+    },
+    Calibrate {
+        actor: String,
+        uid: Option<u32>,
+    },
     Status,
     Flush,
     /// Re-keying may start only with no take open; takes cannot start while it runs.
     BeginRekey,
-    EndRekey { params: Option<KeyParams> },
+    EndRekey {
+        params: Option<KeyParams>,
+    },
     /// Close the open take and stop.
     Shutdown,
 }
@@ -529,7 +549,10 @@ impl Capture {
         // The store seals the writer (writing its frames) before marking the take.
         let rec = store.discard_take(take).map_err(super::control::store_error)?;
         tracing::info!("take {take} discarded ({} frames kept until purged)", rec.frames);
-        Ok(Reply::ack("take.discard", fields! { "take" => take.0, "state" => rec.state.name(), "frames" => rec.frames }))
+        Ok(Reply::ack(
+            "take.discard",
+            fields! { "take" => take.0, "state" => rec.state.name(), "frames" => rec.frames },
+        ))
     }
 
     fn mark(&mut self, part: Option<Part>) -> CmdResult {
@@ -600,7 +623,8 @@ impl Capture {
             self.publish_motions();
         }
         let rec = store.take(take).map_err(ProtoError::internal)?.ok_or_else(|| no_take(take))?;
-        let stored = cut::name_range(&store, &rec, part, from, to, name, uid, &cfg, &self.setup.model, &self.setup.sites)?;
+        let stored =
+            cut::name_range(&store, &rec, part, from, to, name, uid, &cfg, &self.setup.model, &self.setup.sites)?;
         let ids: Vec<u64> = stored.iter().map(|m| m.id.0).collect();
         for m in stored {
             self.out.push(m);
@@ -646,7 +670,8 @@ impl Capture {
             return;
         }
         let cc = &self.setup.config.capture;
-        if let Err(why) = still(c.window.make_contiguous(), cc.still_position_m, cc.still_angle_deg, &self.setup.sites) {
+        if let Err(why) = still(c.window.make_contiguous(), cc.still_position_m, cc.still_angle_deg, &self.setup.sites)
+        {
             c.why_not = why;
             return;
         }
@@ -729,9 +754,10 @@ impl Capture {
             }
             Value::Object(o)
         });
-        let calibrating = self.calibrating.as_ref().map(|c| {
-            serde_json::json!({"actor": c.actor, "since": rfc3339_ms(c.since_ms), "last": c.why_not})
-        });
+        let calibrating = self
+            .calibrating
+            .as_ref()
+            .map(|c| serde_json::json!({"actor": c.actor, "since": rfc3339_ms(c.since_ms), "last": c.why_not}));
         let actors: Vec<Value> = self
             .actors
             .iter()

@@ -324,8 +324,10 @@ impl Config {
             return bad("tracker.baud = 0".into());
         }
         if t.watchdog_ms == 0 || t.backoff_initial_ms == 0 || t.backoff_max_ms < t.backoff_initial_ms {
-            return bad("tracker: watchdog_ms and backoff_initial_ms must be positive, backoff_max_ms ≥ backoff_initial_ms"
-                .into());
+            return bad(
+                "tracker: watchdog_ms and backoff_initial_ms must be positive, backoff_max_ms ≥ backoff_initial_ms"
+                    .into(),
+            );
         }
         if let Err(e) = self.link().check_budget() {
             return bad(format!("tracker: {e}"));
@@ -335,7 +337,10 @@ impl Config {
             return bad("capture.queue = 0".into());
         }
         if !(1..=200).contains(&c.flush_ms) {
-            return bad(format!("capture.flush_ms = {}: 1 to 200 (raw frames are flushed at least every 200 ms)", c.flush_ms));
+            return bad(format!(
+                "capture.flush_ms = {}: 1 to 200 (raw frames are flushed at least every 200 ms)",
+                c.flush_ms
+            ));
         }
         if c.block_frames == 0 {
             return bad("capture.block_frames = 0".into());
@@ -414,8 +419,11 @@ mod tests {
         assert!(c.validate().unwrap_err().to_string().contains("flush_ms"));
         let e = Config::parse("[tracker.flock]\nhemispher = \"aft\"\n", "x.toml").unwrap_err().to_string();
         assert!(e.contains("hemispher") && e.contains("tracker.flock"), "{e}");
-        Config::parse("[tracker.liberty]\nposition_filter = { sensitivity = 0.2, low = 0.2, high = 0.8, max_rate = 0.95 }\n", "x")
-            .unwrap();
+        Config::parse(
+            "[tracker.liberty]\nposition_filter = { sensitivity = 0.2, low = 0.2, high = 0.8, max_rate = 0.95 }\n",
+            "x",
+        )
+        .unwrap();
         let c = Config::parse("[pipeline]\nn = 1\n", "x.toml").unwrap();
         assert!(c.validate().unwrap_err().to_string().contains("pipeline"));
     }

@@ -5,7 +5,7 @@
 
 use super::capture::{CaptureHandle, Op};
 use super::cut;
-use super::protocol::{Code, CmdResult, ProtoError, Reply};
+use super::protocol::{CmdResult, Code, ProtoError, Reply};
 use super::server::{Call, Commands, Socket};
 use crate::fields;
 use crate::key::KeyParams;
@@ -135,7 +135,8 @@ fn name(c: &Call<'_>) -> CmdResult {
     let store = &c.ctx.store;
     let rec = store.take(take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(take)))?;
     let reply = if capture(c).shared.open_take() == Some(take) {
-        capture(c).call(Op::NameRange { take, part, from, to, name: name.clone(), uid: c.uid }, CaptureHandle::TIMEOUT)?
+        capture(c)
+            .call(Op::NameRange { take, part, from, to, name: name.clone(), uid: c.uid }, CaptureHandle::TIMEOUT)?
     } else {
         let cfg = c.ctx.pipeline();
         let stored = cut::name_range(store, &rec, part, from, to, &name, c.uid, &cfg, &c.ctx.model, &c.ctx.sites)?;

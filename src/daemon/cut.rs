@@ -87,7 +87,10 @@ pub fn name_range(
     sites: &SiteMap,
 ) -> Result<Vec<MotionRecord>, ProtoError> {
     if take.state == TakeState::Discarded {
-        return Err(ProtoError::new(Code::BadState, format!("take {} is discarded: its frames cannot be named", take.id)));
+        return Err(ProtoError::new(
+            Code::BadState,
+            format!("take {} is discarded: its frames cannot be named", take.id),
+        ));
     }
     let params = cfg.key_params().map_err(ProtoError::internal)?;
     let ranges = cfg.ranges_or_default(model);

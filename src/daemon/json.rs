@@ -94,7 +94,12 @@ pub fn write_raw(out: &mut String, f: &Frame, sites: &SiteMap) {
         if i > 0 {
             out.push(',');
         }
-        let _ = write!(out, "{{\"site\":\"{}\",\"valid\":{},\"pos\":", sites.site(i).map_or("unmapped", |s| s.name()), s.valid);
+        let _ = write!(
+            out,
+            "{{\"site\":\"{}\",\"valid\":{},\"pos\":",
+            sites.site(i).map_or("unmapped", |s| s.name()),
+            s.valid
+        );
         vec3(out, s.pose.pos);
         out.push_str(",\"quat\":");
         quat(out, s.pose.rot);
@@ -224,7 +229,8 @@ mod tests {
     #[test]
     fn frames_are_valid_json_even_with_odd_numbers() {
         let mut f = Frame::new(3);
-        f.samples_mut()[0] = Sample::valid(Pose { pos: glam::Vec3::new(0.5, f32::NAN, -1.25), rot: glam::Quat::IDENTITY });
+        f.samples_mut()[0] =
+            Sample::valid(Pose { pos: glam::Vec3::new(0.5, f32::NAN, -1.25), rot: glam::Quat::IDENTITY });
         let live = LiveFrame { take: Some((crate::store::TakeId(2), 7)), ms: 0, frame: f, std: None };
         let sites = SiteMap::default_for(3);
         let mut s = String::new();

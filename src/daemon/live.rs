@@ -162,7 +162,12 @@ impl LiveTake {
     }
 
     /// Flushes when the oldest unflushed frame is `max_age` old.
-    pub fn maybe_flush(&mut self, store: &Store, max_age: Duration, out: &mut Vec<MotionRecord>) -> Result<bool, IngestError> {
+    pub fn maybe_flush(
+        &mut self,
+        store: &Store,
+        max_age: Duration,
+        out: &mut Vec<MotionRecord>,
+    ) -> Result<bool, IngestError> {
         let flushed = self.writer.maybe_flush(max_age)?;
         if flushed {
             self.commit(store, out)?;

@@ -6,7 +6,7 @@
 //! writes sled and publishes to watchers through a tokio broadcast channel; the sockets
 //! are tokio tasks ([`server`]), whose handlers run on tokio's blocking pool.
 //!
-//! - [`config`]: `buyofu.toml`.
+//! - [`config`]: the configuration file, `buyofu.toml`.
 //! - [`protocol`]: JSON lines, `VERSION`, `ERROR` codes, requests and their arguments.
 //! - [`sockets`]: run directory and socket files, modes and group, stale and live sockets,
 //!   socket activation.
@@ -196,7 +196,8 @@ async fn serve(
     }
     // The take is closed (every frame flushed) before the link lets go of the device.
     let c = capture.clone();
-    let reply = tokio::task::spawn_blocking(move || c.call(capture::Op::Shutdown, std::time::Duration::from_secs(30))).await;
+    let reply =
+        tokio::task::spawn_blocking(move || c.call(capture::Op::Shutdown, std::time::Duration::from_secs(30))).await;
     match reply {
         Ok(Ok(r)) => tracing::info!("pipeline thread stopped: {:?}", r.fields.get("take")),
         Ok(Err(e)) => tracing::error!("stopping the pipeline thread: {e}"),

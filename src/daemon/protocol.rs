@@ -247,7 +247,11 @@ impl Request {
         let text = std::str::from_utf8(bytes)
             .map_err(|e| bad(None, Code::BadJson, format!("the request is not UTF-8 text: {e}")))?;
         let v: Value = serde_json::from_str(text).map_err(|e| {
-            bad(None, Code::BadJson, format!("malformed JSON: {e} (one JSON object per line, e.g. {{\"cmd\":\"status\"}})"))
+            bad(
+                None,
+                Code::BadJson,
+                format!("malformed JSON: {e} (one JSON object per line, e.g. {{\"cmd\":\"status\"}})"),
+            )
         })?;
         let Value::Object(mut obj) = v else {
             return Err(bad(
@@ -260,9 +264,15 @@ impl Request {
         let cmd = match obj.remove("cmd") {
             Some(Value::String(s)) => s,
             Some(other) => {
-                return Err(bad(id, Code::MissingCmd, format!("\"cmd\" must be a string naming a command, not {}", kind(&other))))
+                return Err(bad(
+                    id,
+                    Code::MissingCmd,
+                    format!("\"cmd\" must be a string naming a command, not {}", kind(&other)),
+                ))
             }
-            None => return Err(bad(id, Code::MissingCmd, "the request has no \"cmd\" (e.g. {\"cmd\":\"status\"})".into())),
+            None => {
+                return Err(bad(id, Code::MissingCmd, "the request has no \"cmd\" (e.g. {\"cmd\":\"status\"})".into()))
+            }
         };
         Ok(Request { cmd, id, args: obj })
     }
@@ -275,7 +285,8 @@ impl Request {
     pub fn allow(&self, known: &[&str]) -> Result<(), ProtoError> {
         for k in self.args.keys() {
             if !known.contains(&k.as_str()) {
-                let takes = if known.is_empty() { "no arguments".to_string() } else { format!("only {}", known.join(", ")) };
+                let takes =
+                    if known.is_empty() { "no arguments".to_string() } else { format!("only {}", known.join(", ")) };
                 return Err(self.err(format_args!("unknown argument \"{k}\" (it takes {takes})")));
             }
         }
@@ -346,9 +357,11 @@ impl Request {
     pub fn opt_choice(&self, k: &str, choices: &[&'static str]) -> Result<Option<&'static str>, ProtoError> {
         match self.opt_str(k)? {
             None => Ok(None),
-            Some(s) => choices.iter().copied().find(|c| *c == s).map(Some).ok_or_else(|| {
-                self.err(format_args!("\"{k}\" is \"{s}\"; it must be one of {}", choices.join(", ")))
-            }),
+            Some(s) => {
+                choices.iter().copied().find(|c| *c == s).map(Some).ok_or_else(|| {
+                    self.err(format_args!("\"{k}\" is \"{s}\"; it must be one of {}", choices.join(", ")))
+                })
+            }
         }
     }
 }

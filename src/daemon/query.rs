@@ -4,7 +4,7 @@
 
 use super::cut;
 use super::json::{self, Kind};
-use super::protocol::{Code, CmdResult, ProtoError, Reply};
+use super::protocol::{CmdResult, Code, ProtoError, Reply};
 use super::server::{Call, Commands, Socket};
 use crate::fields;
 use crate::store::{MotionId, MotionRecord, StoreError, TakeId};
@@ -56,7 +56,8 @@ fn motion(c: &Call<'_>) -> CmdResult {
             f.insert("frames".into(), json::raw_frames_value(&frames, &c.ctx.sites));
         }
         Some(Kind::Standardized) => {
-            let take = store.take(m.take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(m.take)))?;
+            let take =
+                store.take(m.take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(m.take)))?;
             let cfg = c.ctx.pipeline();
             let frames = cut::std_frames(store, &take, m.start, m.end, &cfg, &c.ctx.model, &c.ctx.sites)?;
             f.insert("kind".into(), Value::from("standardized"));
@@ -109,10 +110,7 @@ fn motions(c: &Call<'_>) -> CmdResult {
     let more = out.len() as u64 > limit;
     out.truncate(limit as usize);
     let next = if more { out.last().map(|m| m.id.0) } else { None };
-    Ok(Reply::new(
-        "MOTIONS",
-        fields! { "motions" => out.iter().map(json::motion).collect::<Vec<_>>(), "next" => next },
-    ))
+    Ok(Reply::new("MOTIONS", fields! { "motions" => out.iter().map(json::motion).collect::<Vec<_>>(), "next" => next }))
 }
 
 fn takes(c: &Call<'_>) -> CmdResult {

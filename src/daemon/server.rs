@@ -14,7 +14,7 @@
 
 use super::capture::{CaptureHandle, Event};
 use super::config::Config;
-use super::protocol::{self, Code, CmdResult, ProtoError, ReadLine, Reply, Request};
+use super::protocol::{self, CmdResult, Code, ProtoError, ReadLine, Reply, Request};
 use super::watch::Watcher;
 use crate::link::LinkStats;
 use crate::pipeline::PipelineConfig;
@@ -148,7 +148,8 @@ impl Tables {
             Socket::Query => Socket::Control,
         };
         let elsewhere = self.of(other).get(cmd).is_some() || (other == Socket::Query && cmd == "watch");
-        let hint = if elsewhere { format!(" ({cmd} is a command of the {} socket)", other.name()) } else { String::new() };
+        let hint =
+            if elsewhere { format!(" ({cmd} is a command of the {} socket)", other.name()) } else { String::new() };
         ProtoError::new(
             Code::UnknownCommand,
             format!("unknown command \"{cmd}\" on the {} socket{hint}; its commands: {}", s.name(), names.join(", ")),
@@ -221,6 +222,7 @@ impl Drop for Counted {
     }
 }
 
+#[allow(clippy::large_enum_variant)]
 enum Step {
     Line(std::io::Result<ReadLine>),
     Event(Result<Event, broadcast::error::RecvError>),
@@ -272,10 +274,7 @@ impl Conn {
                 Step::Line(Ok(ReadLine::TooLong)) => {
                     let e = ProtoError::new(
                         Code::LineTooLong,
-                        format!(
-                            "the request line is longer than {} bytes; closing the connection",
-                            protocol::MAX_LINE
-                        ),
+                        format!("the request line is longer than {} bytes; closing the connection", protocol::MAX_LINE),
                     );
                     let _ = out.send(&protocol::error_line(None, &e)).await;
                     false

@@ -99,14 +99,7 @@ pub fn configure(req: &Request, watcher: &mut Option<Watcher>, ctx: &Ctx, fd: i3
         }
         None => {
             set_send_buffer(fd, ctx.config.watch.send_buffer);
-            *watcher = Some(Watcher {
-                rx: ctx.events.subscribe(),
-                frames,
-                motions,
-                decimate,
-                count: 0,
-                dropped: 0,
-            });
+            *watcher = Some(Watcher { rx: ctx.events.subscribe(), frames, motions, decimate, count: 0, dropped: 0 });
         }
     }
     Ok(Reply::ack(

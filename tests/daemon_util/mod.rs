@@ -80,7 +80,8 @@ pub fn daemon_bin() -> &'static str {
 
 /// Starts a simulator on a pty at `tty`.
 pub fn start_sim(tty: &Path, still_s: f64, pace: Pace) -> SimHandle {
-    let cfg = SimConfig { rate_hz: 30.0, pace, frames: None, seed: 5, noise: Noise::scaled(1.0), link: Some(tty.into()) };
+    let cfg =
+        SimConfig { rate_hz: 30.0, pace, frames: None, seed: 5, noise: Noise::scaled(1.0), link: Some(tty.into()) };
     let dev = Box::new(FlockDevice::new(FlockDeviceConfig { sensors: 15, erc: Some(1), rate_hz: 30.0 }));
     sim::spawn(cfg, dev, Feed::Motion(Box::new(StillThenKata::new(still_s)))).expect("simulator starts")
 }
@@ -266,7 +267,8 @@ impl Client {
     pub fn on(s: UnixStream) -> Client {
         s.set_read_timeout(Some(Duration::from_secs(30))).expect("timeout");
         let writer = s.try_clone().expect("clone");
-        let mut c = Client { reader: BufReader::new(s), writer, version: Value::Null, pushes: VecDeque::new(), next_id: 1000 };
+        let mut c =
+            Client { reader: BufReader::new(s), writer, version: Value::Null, pushes: VecDeque::new(), next_id: 1000 };
         c.version = c.line().expect("VERSION greeting");
         assert_eq!(c.version["class"], "VERSION", "{}", c.version);
         c
@@ -414,7 +416,10 @@ pub fn doc_examples() -> Vec<Example> {
 }
 
 pub fn example<'a>(all: &'a [Example], role: &str, label: &str) -> &'a Value {
-    &all.iter().find(|e| e.role == role && e.label == label).unwrap_or_else(|| panic!("no example {role} {label}")).value
+    &all.iter()
+        .find(|e| e.role == role && e.label == label)
+        .unwrap_or_else(|| panic!("no example {role} {label}"))
+        .value
 }
 
 /// `actual` has at least `doc`'s members, with the same JSON types (a documented `null`
@@ -433,7 +438,9 @@ pub fn assert_shape(doc: &Value, actual: &Value, at: &str) {
                 assert_shape(d0, a0, &format!("{at}[0]"));
             }
         }
-        (Value::String(_), Value::String(_)) | (Value::Bool(_), Value::Bool(_)) | (Value::Number(_), Value::Number(_)) => {}
+        (Value::String(_), Value::String(_))
+        | (Value::Bool(_), Value::Bool(_))
+        | (Value::Number(_), Value::Number(_)) => {}
         _ => panic!("{at}: documented {doc}, got {actual}"),
     }
 }
