@@ -220,3 +220,33 @@ fn a_take_of_an_uncalibrated_actor_stores_raw_frames_and_cuts_once_calibrated() 
     let status = c.ok(json!({"cmd": "status"}));
     assert!(status["actors"].as_array().unwrap().iter().any(|a| a["actor"] == "B2"));
 }
+
+#[test]
+fn rekey_rewrites_every_key_and_later_takes_use_the_new_parameters() {
+    let rig = Rig::start(RigOptions::default());
+    let mut c = rig.control();
+    let mut q = rig.query();
+    calibrate(&mut c, "A1");
+    c.ok(json!({"cmd": "take.start", "actor": "A1"}));
+    sleep_ms(500);
+    c.ok(json!({"cmd": "mark"}));
+    sleep_ms(300);
+    c.ok(json!({"cmd": "take.stop"}));
+    let before = q.ok(json!({"cmd": "motions"}));
+    assert!(before["motions"].as_array().unwrap().iter().all(|m| m["key"].as_str().unwrap().len() == 30));
+    let r = c.ok(json!({"cmd": "rekey", "n": 4, "m": 7}));
+    assert_eq!((r["motions"].clone(), r["skipped"].clone()), (json!(10), json!(0)), "{r}");
+    let progress: Vec<&Value> = c.pushes.iter().filter(|p| p["class"] == "PROGRESS").collect();
+    assert!(!progress.is_empty() && progress.last().unwrap()["done"] == 10, "{progress:?}");
+    let after = q.ok(json!({"cmd": "motions"}));
+    let ids = |v: &Value| v["motions"].as_array().unwrap().iter().map(|m| m["id"].clone()).collect::<Vec<_>>();
+    assert_eq!(ids(&before), ids(&after), "rekey keeps the motions");
+    assert!(after["motions"].as_array().unwrap().iter().all(|m| m["key"].as_str().unwrap().len() == 24), "{after}");
+    assert_eq!(c.ok(json!({"cmd": "status"}))["params"], json!({"n": 4, "m": 7}));
+    c.ok(json!({"cmd": "take.start", "actor": "A1"}));
+    sleep_ms(300);
+    let m = c.ok(json!({"cmd": "mark", "part": "head"}));
+    let id = m["motions"][0].as_u64().unwrap();
+    let rec = q.ok(json!({"cmd": "motion", "motion": id}));
+    assert_eq!(rec["motion"]["key"].as_str().unwrap().len(), 24, "{rec}");
+}

@@ -10,7 +10,6 @@
 
 use super::actors::{ActorBook, ActorEntry};
 use super::config::Config;
-use super::cut;
 use super::json;
 use super::live::LiveTake;
 use super::protocol::{CmdResult, Code, ProtoError, Reply};
@@ -106,8 +105,8 @@ pub enum Op {
     Mark {
         part: Option<Part>,
     },
-    /// Name frames `[from, to)` of the open take (or, if it was closed meanwhile, its
-    /// stored frames).
+    /// Name frames `[from, to)` of the open take: supplied to its pipeline when frames are
+    /// still to come, else its frames are written and the reply is [`FLUSHED`].
     NameRange {
         take: TakeId,
         part: Option<Part>,
@@ -590,7 +589,6 @@ impl Capture {
         uid: Option<u32>,
     ) -> CmdResult {
         let store = self.setup.store.clone();
-        let cfg = self.pipeline_cfg();
         if let Some(t) = self.take.as_mut().filter(|t| t.id == take) {
             if to > t.next_seq() {
                 // Frames still to come: the pipeline cuts the range when its last arrives.
@@ -618,25 +616,12 @@ impl Capture {
                     },
                 ));
             }
-            // Every frame is here: write them, then cut from the stored frames.
+            // Every frame is here: write them; the handler cuts from the stored frames (off
+            // this thread: a long range takes a while to read).
             t.flush(&store, &mut self.out).map_err(ingest_err)?;
             self.publish_motions();
         }
-        let rec = store.take(take).map_err(ProtoError::internal)?.ok_or_else(|| no_take(take))?;
-        let stored =
-            cut::name_range(&store, &rec, part, from, to, name, uid, &cfg, &self.setup.model, &self.setup.sites)?;
-        let ids: Vec<u64> = stored.iter().map(|m| m.id.0).collect();
-        for m in stored {
-            self.out.push(m);
-        }
-        self.publish_motions();
-        Ok(Reply::ack(
-            "name",
-            fields! {
-                "take" => take.0, "part" => part.map(|p| p.name()), "frames" => [from, to], "name" => name,
-                "pending" => false, "motions" => ids,
-            },
-        ))
+        Ok(Reply::new(FLUSHED, Default::default()))
     }
 
     fn calibrate(&mut self, actor: String, uid: Option<u32>, reply: Sender<CmdResult>) -> Option<CmdResult> {
@@ -793,9 +778,9 @@ fn round3(v: f64) -> f64 {
     (v * 1000.0).round() / 1000.0
 }
 
-fn no_take(take: TakeId) -> ProtoError {
-    ProtoError::new(Code::NoSuchTake, format!("no take {take}"))
-}
+/// The pipeline thread's answer to [`Op::NameRange`] when every frame of the range is
+/// stored: the caller cuts the range from the stored frames.
+pub const FLUSHED: &str = "FLUSHED";
 
 /// What the ACK of `take.start` and `status` say of a take whose actor is not calibrated.
 pub fn uncalibrated_warning(actor: &str) -> String {

@@ -3,7 +3,7 @@
 //! ([`Op`]); what only touches the database (naming a motion, purging, discarding a take
 //! that is not open) is done here, on the blocking pool.
 
-use super::capture::{CaptureHandle, Op};
+use super::capture::{CaptureHandle, Event, Op, FLUSHED};
 use super::cut;
 use super::protocol::{CmdResult, Code, ProtoError, Reply};
 use super::server::{Call, Commands, Socket};
@@ -133,14 +133,25 @@ fn name(c: &Call<'_>) -> CmdResult {
         )));
     }
     let store = &c.ctx.store;
-    let rec = store.take(take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(take)))?;
-    let reply = if capture(c).shared.open_take() == Some(take) {
-        capture(c)
-            .call(Op::NameRange { take, part, from, to, name: name.clone(), uid: c.uid }, CaptureHandle::TIMEOUT)?
+    store.take(take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(take)))?;
+    let open = capture(c).shared.open_take() == Some(take);
+    let reply = if open {
+        let op = Op::NameRange { take, part, from, to, name: name.clone(), uid: c.uid };
+        capture(c).call(op, CaptureHandle::TIMEOUT)?
     } else {
+        Reply::new(FLUSHED, Default::default())
+    };
+    let reply = if reply.class == FLUSHED {
+        // Every frame of the range is stored (the open take's were just written).
+        let rec = store.take(take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(take)))?;
         let cfg = c.ctx.pipeline();
         let stored = cut::name_range(store, &rec, part, from, to, &name, c.uid, &cfg, &c.ctx.model, &c.ctx.sites)?;
         let ids: Vec<u64> = stored.iter().map(|m| m.id.0).collect();
+        for m in stored {
+            if c.ctx.events.receiver_count() > 0 {
+                let _ = c.ctx.events.send(Event::Motion(std::sync::Arc::new(m)));
+            }
+        }
         Reply::ack(
             "name",
             fields! {
@@ -148,6 +159,8 @@ fn name(c: &Call<'_>) -> CmdResult {
                 "pending" => false, "motions" => ids,
             },
         )
+    } else {
+        reply
     };
     let ids: Vec<MotionId> = reply
         .fields
