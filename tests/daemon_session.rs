@@ -219,6 +219,15 @@ fn a_take_of_an_uncalibrated_actor_stores_raw_frames_and_cuts_once_calibrated() 
     assert_eq!(next["calibrated"], true);
     let status = c.ok(json!({"cmd": "status"}));
     assert!(status["actors"].as_array().unwrap().iter().any(|a| a["actor"] == "B2"));
+    // Discarding the open take ends it: its frames kept, no take open any more.
+    sleep_ms(300);
+    let d = c.ok(json!({"cmd": "take.discard", "take": 2}));
+    assert_eq!(d["state"], "discarded");
+    assert!(d["frames"].as_u64().unwrap() > 3, "{d}");
+    assert!(c.ok(json!({"cmd": "status"}))["take"].is_null());
+    c.err(json!({"cmd": "mark"}), "no_open_take");
+    let t = &q.ok(json!({"cmd": "takes"}))["takes"][1];
+    assert_eq!((t["state"].clone(), t["frames"].clone()), (json!("discarded"), d["frames"].clone()));
 }
 
 #[test]
