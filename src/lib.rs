@@ -16,6 +16,7 @@
 //! - [`mocap`]: BVH and ASF/AMC readers, forward kinematics to the sites.
 //! - [`synthetic`]: the built-in performer that the simulator and benchmarks use.
 //! - [`time`]: UTC timestamps.
+//! - [`daemon`]: `buyofud`: takes, the control and query sockets (docs/PROTOCOL.md).
 
 pub mod daemon;
 pub mod frame;

@@ -61,6 +61,12 @@ fn as_peer(uid: u32, gid: u32, socket: &Path, line: &str) -> String {
 
 #[test]
 fn socket_modes_group_and_peers() {
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 || buyofu::daemon::sockets::group_gid("nogroup").ok().flatten() != Some(NOGROUP)
+    {
+        println!("skipping: dropping to uid 65534 needs root and the group nogroup (65534)");
+        return;
+    }
     let rig = Rig::start(RigOptions { group: "nogroup", ..RigOptions::default() });
     // The peers must be able to reach the run directory through the temporary directory.
     std::fs::set_permissions(rig.dir.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
