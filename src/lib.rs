@@ -18,7 +18,10 @@
 //! - [`time`]: UTC timestamps.
 //! - [`name`], [`dictionary`], [`generate`]: motion names, the motion-word dictionary, keys
 //!   generated from names (method steps 6–8).
+//! - [`search`]: matching modes, the inverted index; [`eval`]: the paper's Table 1.
+//! - [`daemon`]: `buyofud`: takes, the control and query sockets (docs/PROTOCOL.md).
 
+pub mod daemon;
 pub mod dictionary;
 pub mod eval;
 pub mod frame;
