@@ -114,8 +114,11 @@ impl Index {
                 hits
             }
             Mode::Ranked(k) => {
-                let mut hits: Vec<BodyHit> =
-                    self.shared.complete_ranges().filter_map(|(&span, e)| self.range_hit(span, e, &taking, None)).collect();
+                let mut hits: Vec<BodyHit> = self
+                    .shared
+                    .complete_ranges()
+                    .filter_map(|(&span, e)| self.range_hit(span, e, &taking, None))
+                    .collect();
                 sort(&mut hits);
                 hits.truncate(k);
                 hits

@@ -105,6 +105,11 @@ impl Compiled {
         self.table[i * self.m..(i + 1) * self.m].iter().enumerate().filter(move |(_, &d)| d <= k).map(|(l, _)| l as u8)
     }
 
+    /// The letters of the i-th defined element within `k` levels, as a mask (bit l = letter l).
+    pub fn near_mask(&self, i: usize, k: u8) -> u32 {
+        self.letters_within(i, k).fold(0, |m, l| m | 1 << l)
+    }
+
     /// The mean distance of a sum.
     pub fn mean(&self, sum: u32) -> f32 {
         mean(sum, self.defined())

@@ -20,20 +20,32 @@
 //!
 //! # Answering
 //!
-//! - `exact`: the intersection over the pattern's defined elements of `postings[e·m + p_e]`,
-//!   smallest first, stopping when empty. No key is read.
-//! - `within:K`: the intersection over elements of the union of the letters within K of the
-//!   pattern's letter (circular on angles); an element all of whose letters are within K is
-//!   skipped. Keys are read only to report each hit's distance.
+//! Each mode reduces to *conditions* "the letter at element e is one of a set", applied by
+//! `select`: most selective first (sizes kept beside the bitmaps), the two smallest bitmaps
+//! intersected, then each further condition applied to the running set — intersect with the
+//! one letter's bitmap, or subtract the far letters' bitmaps (no union is built). When the
+//! running set is down to [`VERIFY_AT`] slots, the remaining conditions are read from those
+//! slots' keys, prefetched: on a large, cold index a bitmap test of a small set costs a cache
+//! miss per slot *and condition*, a key one per slot for all of them (measured with 200 000
+//! motions in a part, thread CPU time: within:1 and ranked:10 about 25 % faster than bitmaps
+//! alone, exact about even; reading keys at 8192 slots was slower again). A key's letter is
+//! exactly its bitmap membership,
+//! so the answer is the same; nothing is scanned: only slots that survived the bitmaps are read.
+//!
+//! - `exact`: one condition per defined element, its letter.
+//! - `within:K`: per defined element, the letters within K (circular on angles); an element
+//!   all of whose letters are within K excludes nothing and is dropped. Keys of the hits are
+//!   read to report their distances.
 //! - `ranked:K`: threshold search on the summed distance `S`. A key whose sum is ≤ S differs at no
 //!   more than S elements, so (pigeonhole) dealing the defined elements into S + 1 groups, at
-//!   least one group matches exactly: the union of the groups' intersections holds every motion
+//!   least one group matches exactly: the union of the groups' exact matches holds every motion
 //!   with sum ≤ S. Those candidates are verified with their keys. Starting at S = 0, S grows
 //!   (to the K-th smallest sum verified so far, or 2S + 1) until at least K motions with sum ≤ S
 //!   are known; they are then exactly the K best (every other motion has a larger sum). Ties are
 //!   broken by motion id.
-//! - `nearest`: the candidates of X's threshold `⌊reject · defined⌋` as above (every motion when
-//!   there is no rejection), each checked against every other name's pattern exactly.
+//! - `nearest`: the candidates of X's threshold (the largest sum whose mean is ≤ `reject`) as
+//!   above — every motion when there is no rejection —, each checked exactly against every
+//!   other name's pattern.
 
 use super::body::Shared;
 use super::distance::{accepts, nearer, Compiled};
@@ -43,7 +55,7 @@ use crate::part::Part;
 use crate::pattern::Pattern;
 use crate::store::{MotionId, MotionRecord, Store, TakeId};
 use roaring::RoaringBitmap;
-use std::borrow::{Borrow, Cow};
+use std::borrow::Borrow;
 use std::collections::HashMap;
 use std::fmt;
 
@@ -83,6 +95,10 @@ pub(super) struct PartIndex {
     free: Vec<u32>,
     pub(super) alive: RoaringBitmap,
     postings: Vec<RoaringBitmap>,
+    /// `postings[i].len()`, kept beside (reading it from the bitmaps chases cold pointers).
+    counts: Vec<u32>,
+    /// See [`VERIFY_AT`].
+    verify_at: u64,
 }
 
 impl PartIndex {
@@ -96,6 +112,8 @@ impl PartIndex {
             free: Vec::new(),
             alive: RoaringBitmap::new(),
             postings: Vec::new(),
+            counts: Vec::new(),
+            verify_at: VERIFY_AT,
         }
     }
 
@@ -109,6 +127,7 @@ impl PartIndex {
         if self.len == 0 {
             self.len = key.len();
             self.postings = vec![RoaringBitmap::new(); self.len * self.m];
+            self.counts = vec![0; self.len * self.m];
         }
         debug_assert_eq!(key.len(), self.len);
         let slot = match self.free.pop() {
@@ -129,6 +148,7 @@ impl PartIndex {
         };
         for (e, &l) in key.iter().enumerate() {
             self.postings[e * self.m + l as usize].insert(slot);
+            self.counts[e * self.m + l as usize] += 1;
         }
         self.alive.insert(slot);
         slot
@@ -139,17 +159,25 @@ impl PartIndex {
         for e in 0..self.len {
             let l = self.keys[at + e] as usize;
             self.postings[e * self.m + l].remove(slot);
+            self.counts[e * self.m + l] -= 1;
         }
         self.alive.remove(slot);
         if self.alive.is_empty() {
+            let verify_at = self.verify_at;
             *self = PartIndex::new(self.m as u8);
+            self.verify_at = verify_at;
         } else {
             self.free.push(slot);
         }
     }
 
     /// Checks a pattern and compiles it; `None` when the part has no motions (nothing to find).
-    pub(super) fn compile(&self, part: Part, pattern: &Pattern, params: KeyParams) -> Result<Option<Compiled>, SearchError> {
+    pub(super) fn compile(
+        &self,
+        part: Part,
+        pattern: &Pattern,
+        params: KeyParams,
+    ) -> Result<Option<Compiled>, SearchError> {
         let per_site = params.per_site();
         if pattern.is_empty() || pattern.len() % per_site != 0 {
             return Err(SearchError::PatternShape { got: pattern.len(), per_site });
@@ -175,26 +203,7 @@ impl PartIndex {
 
     /// Slots whose every defined element is within `k` levels of the pattern (0: exact).
     pub(super) fn within_set(&self, c: &Compiled, k: u8) -> RoaringBitmap {
-        let mut sets: Vec<(u64, Cow<'_, RoaringBitmap>)> = Vec::with_capacity(c.defined());
-        for (i, &(e, l)) in c.elements.iter().enumerate() {
-            if k == 0 {
-                let b = self.posting(e, l);
-                sets.push((b.len(), Cow::Borrowed(b)));
-                continue;
-            }
-            let letters: Vec<u8> = c.letters_within(i, k).collect();
-            if letters.len() == self.m {
-                continue; // every letter is near enough: this element excludes nothing
-            }
-            if let [one] = letters[..] {
-                let b = self.posting(e, one);
-                sets.push((b.len(), Cow::Borrowed(b)));
-            } else {
-                let size = letters.iter().map(|&l| self.posting(e, l).len()).sum();
-                sets.push((size, Cow::Owned(letters.iter().map(|&l| self.posting(e, l)).fold(RoaringBitmap::new(), |a, b| a | b))));
-            }
-        }
-        intersect(sets, &self.alive)
+        self.select((0..c.defined()).map(|i| self.cond(c.elements[i].0, c.near_mask(i, k))).collect())
     }
 
     /// A superset of the slots whose summed distance is at most `s` (pigeonhole over `s + 1`
@@ -205,19 +214,111 @@ impl PartIndex {
             return None;
         }
         // Most selective first, dealt round-robin, so that every group gets selective elements.
-        let mut order: Vec<(u64, usize, u8)> = c.elements.iter().map(|&(e, l)| (self.posting(e, l).len(), e, l)).collect();
-        order.sort_unstable();
+        let mut order: Vec<Cond> = (0..c.defined()).map(|i| self.cond(c.elements[i].0, c.near_mask(i, 0))).collect();
+        order.sort_unstable_by_key(|c| c.size);
         let mut out = RoaringBitmap::new();
         for g in 0..groups {
-            let sets = order
-                .iter()
-                .skip(g)
-                .step_by(groups)
-                .map(|&(size, e, l)| (size, Cow::Borrowed(self.posting(e, l))))
-                .collect();
-            out |= intersect(sets, &self.alive);
+            out |= self.select(order.iter().skip(g).step_by(groups).copied().collect());
         }
         Some(out)
+    }
+
+    /// The condition "letter at `e` is one of `near`" with the size of its set.
+    fn cond(&self, e: usize, near: u32) -> Cond {
+        let size = letters(near).map(|l| self.counts[e * self.m + l as usize] as u64).sum();
+        Cond { e, near, size }
+    }
+
+    /// The slots meeting every condition. Bitmaps first, most selective first: the two smallest
+    /// intersected, then each further condition applied to the running set — an intersection
+    /// with its one letter's bitmap, or the removal of its far letters' bitmaps (no union is
+    /// built). Once the running set is down to `verify_at` slots, the remaining conditions are
+    /// read from those slots' keys (prefetched), a key's letter at `e` being exactly its
+    /// membership in the bitmaps of `e`: on a cold index each bitmap probe of a small set is a
+    /// cache miss per slot and condition, a key is one per slot for every condition at once.
+    fn select(&self, mut conds: Vec<Cond>) -> RoaringBitmap {
+        let full = (1u32 << self.m) - 1;
+        conds.retain(|c| c.near != full);
+        conds.sort_unstable_by_key(|c| c.size);
+        let Some(first) = conds.first() else {
+            return self.alive.clone();
+        };
+        let (mut acc, mut next) = match (single(first.near), conds.get(1).and_then(|c| single(c.near))) {
+            (Some(a), Some(b)) => (self.posting(first.e, a) & self.posting(conds[1].e, b), 2),
+            _ => (self.near_set(first), 1),
+        };
+        while next < conds.len() && !acc.is_empty() {
+            if acc.len() <= self.verify_at {
+                let rest = &conds[next..];
+                let mut kept = Vec::with_capacity(acc.len() as usize);
+                self.each_key(acc.iter(), |slot, key| {
+                    if rest.iter().all(|c| c.near >> key[c.e] & 1 == 1) {
+                        kept.push(slot);
+                    }
+                });
+                return RoaringBitmap::from_sorted_iter(kept).expect("slots in order");
+            }
+            let c = &conds[next];
+            let near = c.near.count_ones();
+            if let Some(l) = single(c.near) {
+                acc &= self.posting(c.e, l);
+            } else if self.m as u32 - near <= near {
+                for l in letters(full & !c.near) {
+                    acc -= self.posting(c.e, l);
+                }
+            } else {
+                acc &= self.near_set(c);
+            }
+            next += 1;
+        }
+        acc
+    }
+
+    /// Calls `f(slot, key)` for each slot, prefetching the keys a few slots ahead.
+    #[inline]
+    fn each_key(&self, slots: impl Iterator<Item = u32>, mut f: impl FnMut(u32, &[u8])) {
+        const AHEAD: usize = 8;
+        let mut ring = [0u32; AHEAD];
+        let mut n = 0usize;
+        for slot in slots {
+            self.prefetch(slot);
+            if n >= AHEAD {
+                let s = ring[n % AHEAD];
+                f(s, self.key(s));
+            }
+            ring[n % AHEAD] = slot;
+            n += 1;
+        }
+        for i in n.saturating_sub(AHEAD)..n {
+            let s = ring[i % AHEAD];
+            f(s, self.key(s));
+        }
+    }
+
+    #[inline]
+    fn prefetch(&self, slot: u32) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let at = slot as usize * self.len;
+            if let Some(k) = self.keys.get(at..at + self.len) {
+                // SAFETY: a prefetch is only a hint (SSE, always present on x86_64); the
+                // addresses are inside the key table.
+                unsafe {
+                    _mm_prefetch::<_MM_HINT_T0>(k.as_ptr() as *const i8);
+                    _mm_prefetch::<_MM_HINT_T0>(k.as_ptr().add(self.len - 1) as *const i8);
+                }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = slot;
+    }
+
+    /// The union of a condition's letters' bitmaps.
+    fn near_set(&self, c: &Cond) -> RoaringBitmap {
+        let mut it = letters(c.near);
+        let first = it.next().map(|l| self.posting(c.e, l).clone()).unwrap_or_default();
+        it.fold(first, |acc, l| acc | self.posting(c.e, l))
     }
 
     /// The `k` best `(sum, slot)`, sorted by sum then motion id.
@@ -231,7 +332,7 @@ impl PartIndex {
                 Some(cands) => cands - &seen,
                 None => &self.alive - &seen,
             };
-            verified.extend(fresh.iter().map(|slot| (c.sum(self.key(slot)), slot)));
+            self.each_key(fresh.iter(), |slot, key| verified.push((c.sum(key), slot)));
             seen |= fresh;
             if verified.len() as u64 == total {
                 break true;
@@ -260,16 +361,15 @@ impl PartIndex {
         let smax = c.max_sum_within(reject);
         let cands = self.threshold_candidates(c, smax).unwrap_or_else(|| self.alive.clone());
         let n = c.defined();
-        let mut out: Vec<(u32, u32)> = cands
-            .iter()
-            .filter_map(|slot| {
-                let key = self.key(slot);
-                let sx = c.sum(key);
-                let retrieved = accepts(sx, n, reject)
-                    && rivals.iter().all(|r| nearer(r.sum(key), r.defined(), sx, n) != std::cmp::Ordering::Less);
-                retrieved.then_some((sx, slot))
-            })
-            .collect();
+        let mut out: Vec<(u32, u32)> = Vec::new();
+        self.each_key(cands.iter(), |slot, key| {
+            let sx = c.sum(key);
+            if accepts(sx, n, reject)
+                && rivals.iter().all(|r| nearer(r.sum(key), r.defined(), sx, n) != std::cmp::Ordering::Less)
+            {
+                out.push((sx, slot));
+            }
+        });
         self.sort(&mut out);
         out
     }
@@ -285,27 +385,32 @@ impl PartIndex {
 
     /// Sums of a set of slots, sorted.
     fn scored(&self, c: &Compiled, set: &RoaringBitmap) -> Vec<(u32, u32)> {
-        let mut v: Vec<(u32, u32)> = set.iter().map(|slot| (c.sum(self.key(slot)), slot)).collect();
+        let mut v: Vec<(u32, u32)> = Vec::with_capacity(set.len() as usize);
+        self.each_key(set.iter(), |slot, key| v.push((c.sum(key), slot)));
         self.sort(&mut v);
         v
     }
 }
 
-/// Intersection of `sets` (smallest first, stopping when empty); `all` when there are none.
-fn intersect(mut sets: Vec<(u64, Cow<'_, RoaringBitmap>)>, all: &RoaringBitmap) -> RoaringBitmap {
-    sets.sort_unstable_by_key(|s| s.0);
-    let mut it = sets.into_iter();
-    let Some((_, first)) = it.next() else {
-        return all.clone();
-    };
-    let mut acc = first.into_owned();
-    for (_, b) in it {
-        if acc.is_empty() {
-            break;
-        }
-        acc &= &*b;
-    }
-    acc
+/// Running sets of at most this many slots are checked on their keys (see `select`).
+pub const VERIFY_AT: u64 = 1024;
+
+/// "The letter at element `e` is one of `near`" (bit l = letter l); `size` = slots that meet it.
+#[derive(Clone, Copy, Debug)]
+struct Cond {
+    e: usize,
+    near: u32,
+    size: u64,
+}
+
+/// The letters of a mask.
+fn letters(mask: u32) -> impl Iterator<Item = u8> {
+    (0..26u8).filter(move |l| mask >> l & 1 == 1)
+}
+
+/// The letter of a one-letter mask.
+fn single(mask: u32) -> Option<u8> {
+    (mask.count_ones() == 1).then(|| mask.trailing_zeros() as u8)
 }
 
 impl Index {
@@ -344,6 +449,14 @@ impl Index {
 
     pub fn params(&self) -> KeyParams {
         self.params
+    }
+
+    /// Sets the size of running candidate sets from which `select` reads keys instead of
+    /// bitmaps ([`VERIFY_AT`] by default; 0: bitmaps only). Answers do not depend on it.
+    pub fn set_verify_at(&mut self, slots: u64) {
+        for p in &mut self.parts {
+            p.verify_at = slots;
+        }
     }
 
     /// Motions indexed.

@@ -239,7 +239,12 @@ fn body_search_over_shared_ranges() {
     assert_eq!(ix.shared_ranges(), 2);
     let blank = pat(&"-".repeat(30));
     let q = |legs: &str| {
-        vec![(Part::Head, pat(BASE)), (Part::RightArm, blank.clone()), (Part::Legs, pat(legs)), (Part::Trunk, pat(BASE))]
+        vec![
+            (Part::Head, pat(BASE)),
+            (Part::RightArm, blank.clone()),
+            (Part::Legs, pat(legs)),
+            (Part::Trunk, pat(BASE)),
+        ]
     };
     let starts = |h: &[BodyHit]| h.iter().map(|h| (h.span.take.0, h.span.start)).collect::<Vec<_>>();
     let exact = ix.search_body(&q(BASE), Mode::Exact).unwrap();
@@ -419,7 +424,8 @@ fn naive_body(
     mode: Mode,
     params: KeyParams,
 ) -> Option<Vec<BodyHit>> {
-    let mut spans: BTreeMap<Span, HashMap<Part, Vec<(MotionId, &Vec<u8>)>>> = BTreeMap::new();
+    type ByPart<'a> = HashMap<Part, Vec<(MotionId, &'a Vec<u8>)>>;
+    let mut spans: BTreeMap<Span, ByPart> = BTreeMap::new();
     for (&id, m) in live {
         spans.entry(m.span).or_default().entry(m.part).or_default().push((id, &m.key));
     }
@@ -509,14 +515,12 @@ fn case_strategy() -> impl Strategy<Value = Case> {
                 )
             };
             let mask = prop::collection::vec((0u8..5, 0..m), 24);
-            let names = (part_strategy(), prop::collection::vec((0usize..3, mask), 1..4)).prop_map(
-                move |(part, ps)| (part, ps.into_iter().map(|(w, mask)| pattern(part, w, mask)).collect::<Vec<_>>()),
-            );
-            let mode = prop_oneof![
-                Just(Mode::Exact),
-                (0u8..4).prop_map(Mode::Within),
-                (1usize..12).prop_map(Mode::Ranked),
-            ];
+            let names =
+                (part_strategy(), prop::collection::vec((0usize..3, mask), 1..4)).prop_map(move |(part, ps)| {
+                    (part, ps.into_iter().map(|(w, mask)| pattern(part, w, mask)).collect::<Vec<_>>())
+                });
+            let mode =
+                prop_oneof![Just(Mode::Exact), (0u8..4).prop_map(Mode::Within), (1usize..12).prop_map(Mode::Ranked),];
             (
                 Just(m),
                 prop::collection::vec(op, 1..80),
@@ -529,7 +533,17 @@ fn case_strategy() -> impl Strategy<Value = Case> {
     })
 }
 
-fn check(ix: &Index, live: &BTreeMap<MotionId, Motion>, case: &Case) -> Result<(), TestCaseError> {
+/// Checks every query with the candidate sets read from bitmaps only, from keys as soon as
+/// possible, and at the default switch.
+fn check(ix: &mut Index, live: &BTreeMap<MotionId, Motion>, case: &Case) -> Result<(), TestCaseError> {
+    for verify_at in [0, index::VERIFY_AT, u64::MAX] {
+        ix.set_verify_at(verify_at);
+        check_with(ix, live, case)?;
+    }
+    Ok(())
+}
+
+fn check_with(ix: &Index, live: &BTreeMap<MotionId, Motion>, case: &Case) -> Result<(), TestCaseError> {
     let params = ix.params();
     let mut scan = Scan::new(params);
     for (&id, mo) in live {
@@ -537,7 +551,8 @@ fn check(ix: &Index, live: &BTreeMap<MotionId, Motion>, case: &Case) -> Result<(
     }
     prop_assert_eq!(ix.len(), live.len());
     for (part, pats) in &case.patterns {
-        let names: Vec<(String, Pattern)> = pats.iter().enumerate().map(|(i, p)| (format!("n{i}"), p.clone())).collect();
+        let names: Vec<(String, Pattern)> =
+            pats.iter().enumerate().map(|(i, p)| (format!("n{i}"), p.clone())).collect();
         for (i, p) in pats.iter().enumerate() {
             if p.is_blank() {
                 let blank = matches!(ix.search(*part, p, Mode::Exact), Err(SearchError::BlankPattern { .. }));
@@ -594,9 +609,9 @@ proptest! {
                 Op::Remove { id } => {
                     prop_assert_eq!(ix.remove(MotionId(*id)), live.remove(&MotionId(*id)).is_some());
                 }
-                Op::Check => check(&ix, &live, &case)?,
+                Op::Check => check(&mut ix, &live, &case)?,
             }
         }
-        check(&ix, &live, &case)?;
+        check(&mut ix, &live, &case)?;
     }
 }

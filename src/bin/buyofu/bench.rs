@@ -30,12 +30,22 @@ pub enum Bench {
         #[arg(long)]
         json: bool,
     },
+    /// Query latency of the inverted index (exact, within:1, ranked:10) against SQLite LIKE/GLOB
+    /// and a linear scan, over generated basic motions.
+    Search {
+        /// Stored basic motions.
+        #[arg(long, default_value_t = 1_000_000)]
+        motions: usize,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn run(b: Bench) -> anyhow::Result<ExitCode> {
     match b {
         Bench::Codec { frames, json } => codec(frames, json),
         Bench::Ingest { seconds, json } => ingest(seconds, json),
+        Bench::Search { motions, json } => crate::bench_search::run(motions, json),
     }
 }
 
