@@ -424,7 +424,8 @@ fn naive_body(
     mode: Mode,
     params: KeyParams,
 ) -> Option<Vec<BodyHit>> {
-    let mut spans: BTreeMap<Span, HashMap<Part, Vec<(MotionId, &Vec<u8>)>>> = BTreeMap::new();
+    type ByPart<'a> = HashMap<Part, Vec<(MotionId, &'a Vec<u8>)>>;
+    let mut spans: BTreeMap<Span, ByPart> = BTreeMap::new();
     for (&id, m) in live {
         spans.entry(m.span).or_default().entry(m.part).or_default().push((id, &m.key));
     }
@@ -532,7 +533,17 @@ fn case_strategy() -> impl Strategy<Value = Case> {
     })
 }
 
-fn check(ix: &Index, live: &BTreeMap<MotionId, Motion>, case: &Case) -> Result<(), TestCaseError> {
+/// Checks every query with the candidate sets read from bitmaps only, from keys as soon as
+/// possible, and at the default switch.
+fn check(ix: &mut Index, live: &BTreeMap<MotionId, Motion>, case: &Case) -> Result<(), TestCaseError> {
+    for verify_at in [0, index::VERIFY_AT, u64::MAX] {
+        ix.set_verify_at(verify_at);
+        check_with(ix, live, case)?;
+    }
+    Ok(())
+}
+
+fn check_with(ix: &Index, live: &BTreeMap<MotionId, Motion>, case: &Case) -> Result<(), TestCaseError> {
     let params = ix.params();
     let mut scan = Scan::new(params);
     for (&id, mo) in live {
@@ -598,9 +609,9 @@ proptest! {
                 Op::Remove { id } => {
                     prop_assert_eq!(ix.remove(MotionId(*id)), live.remove(&MotionId(*id)).is_some());
                 }
-                Op::Check => check(&ix, &live, &case)?,
+                Op::Check => check(&mut ix, &live, &case)?,
             }
         }
-        check(&ix, &live, &case)?;
+        check(&mut ix, &live, &case)?;
     }
 }
