@@ -29,12 +29,26 @@ pub struct Args {
     n: usize,
     #[arg(long, default_value_t = 5)]
     m: u8,
+    /// Representative sites of the legs, comma-separated (default right_foot).
+    #[arg(long, value_delimiter = ',')]
+    legs: Vec<buyofu::site::Site>,
+    /// Frame of head, arms and trunk: heading (default) or waist (the paper's).
+    #[arg(long, default_value = "heading")]
+    upper_frame: String,
     #[arg(long)]
     json: bool,
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let cfg = PipelineConfig { n: a.n, m: a.m, ..PipelineConfig::default() };
+    let mut cfg = PipelineConfig { n: a.n, m: a.m, ..PipelineConfig::default() };
+    if !a.legs.is_empty() {
+        cfg.sites.legs = a.legs.clone();
+    }
+    cfg.upper_frame = match a.upper_frame.as_str() {
+        "heading" => buyofu::standardize::UpperFrame::Heading,
+        "waist" => buyofu::standardize::UpperFrame::Waist,
+        other => anyhow::bail!("--upper-frame {other}: heading or waist"),
+    };
     let prepared = eval::prepare(&a.teacher, &a.database, &cfg, a.threshold)?;
     let report = prepared.score(a.part, a.mode)?;
     if a.json {
