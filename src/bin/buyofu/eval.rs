@@ -15,8 +15,8 @@ pub struct Args {
     /// Database label files: searched; their names are only the ground truth (repeatable).
     #[arg(long, required = true)]
     database: Vec<PathBuf>,
-    /// exact, within:K, ranked:K (ranked:0 = as many as the name appears), nearest[:R].
-    #[arg(long, default_value = "exact")]
+    /// exact, within:K, ranked:K, ranked (K = the name's appearances), nearest[:R].
+    #[arg(long, default_value = "exact", value_parser = parse_mode)]
     mode: Mode,
     /// A part, or body (ranges all parts share).
     #[arg(long, default_value = "body")]
@@ -37,6 +37,14 @@ pub struct Args {
     upper_frame: String,
     #[arg(long)]
     json: bool,
+}
+
+/// `ranked` alone retrieves, for each name, as many motions as it appears (R).
+fn parse_mode(s: &str) -> Result<Mode, String> {
+    if s == "ranked" {
+        return Ok(Mode::Ranked(0));
+    }
+    s.parse().map_err(|e: buyofu::search::ModeError| e.to_string())
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
