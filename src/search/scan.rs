@@ -79,7 +79,7 @@ impl Scan {
             Mode::Within(w) => p.keys().filter(|(_, k)| c.within(k, w)).map(|(id, k)| (c.sum(k), id)).collect(),
             Mode::Ranked(n) => {
                 // The n best so far, worst on top.
-                let mut heap = BinaryHeap::with_capacity(n + 1);
+                let mut heap = BinaryHeap::with_capacity(n.min(p.ids.len()).saturating_add(1));
                 for (id, k) in p.keys() {
                     let s = (c.sum(k), id);
                     if heap.len() < n {

@@ -61,6 +61,26 @@ fn one_part_index() -> Index {
 }
 
 #[test]
+fn index_is_shareable_across_threads() {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<Index>();
+    send_sync::<SearchError>();
+}
+
+#[test]
+fn huge_k_returns_everything() {
+    let ix = one_part_index();
+    let mut scan = Scan::new(P);
+    for (id, key) in [(1u64, BASE), (2, BASE)] {
+        scan.push(MotionId(id), Part::RightArm, Key::parse(key, P).unwrap().levels()).unwrap();
+    }
+    assert_eq!(ix.search(Part::RightArm, &pat(BASE), Mode::Ranked(usize::MAX)).unwrap().len(), 5);
+    assert_eq!(ix.by_example(MotionId(1), Mode::Ranked(usize::MAX)).unwrap().len(), 4);
+    assert_eq!(scan.search(Part::RightArm, &pat(BASE), Mode::Ranked(usize::MAX)).unwrap().len(), 2);
+    assert_eq!(ix.search(Part::RightArm, &pat(BASE), Mode::Within(255)).unwrap().len(), 5);
+}
+
+#[test]
 fn exact_is_the_papers_rule_ignoring_dashes() {
     let ix = one_part_index();
     assert_eq!(ids(&ix.search(Part::RightArm, &pat(BASE), Mode::Exact).unwrap()), vec![1]);
@@ -592,7 +612,7 @@ fn check_with(ix: &Index, live: &BTreeMap<MotionId, Motion>, case: &Case) -> Res
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
 
     #[test]
     fn index_answers_exactly_as_a_linear_scan(case in case_strategy()) {
