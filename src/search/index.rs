@@ -323,6 +323,9 @@ impl PartIndex {
 
     /// The `k` best `(sum, slot)`, sorted by sum then motion id.
     pub(super) fn ranked(&self, c: &Compiled, k: usize) -> Vec<(u32, u32)> {
+        if k == 0 {
+            return Vec::new();
+        }
         let total = self.alive.len();
         let mut seen = RoaringBitmap::new();
         let mut verified: Vec<(u32, u32)> = Vec::new();

@@ -78,6 +78,9 @@ fn huge_k_returns_everything() {
     assert_eq!(ix.by_example(MotionId(1), Mode::Ranked(usize::MAX)).unwrap().len(), 4);
     assert_eq!(scan.search(Part::RightArm, &pat(BASE), Mode::Ranked(usize::MAX)).unwrap().len(), 2);
     assert_eq!(ix.search(Part::RightArm, &pat(BASE), Mode::Within(255)).unwrap().len(), 5);
+    // ranked:0 cannot be parsed, but can be built: nothing.
+    assert!(ix.search(Part::RightArm, &pat(BASE), Mode::Ranked(0)).unwrap().is_empty());
+    assert!(scan.search(Part::RightArm, &pat(BASE), Mode::Ranked(0)).unwrap().is_empty());
 }
 
 #[test]
