@@ -2,8 +2,11 @@
 
 mod bench;
 mod bench_search;
+mod boundaries;
+mod eval;
 mod monitor;
 mod offline;
+mod words;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -25,9 +28,17 @@ enum Command {
     Motions(offline::MotionsArgs),
     /// Recompute every key from the raw frames with new n and m (offline).
     Rekey(offline::RekeyArgs),
+    /// Show the motion-word dictionary: word pairs, counts, partial vectors (offline).
+    Dictionary(words::DictionaryArgs),
+    /// Show the motion words of the teacher names, with counts (offline).
+    Words(words::WordsArgs),
+    /// The paper's Table 1: search every name of a database with a teacher dictionary.
+    Eval(eval::Args),
     /// Benchmarks, reported as ratios to a baseline measured in the same run.
     #[command(subcommand)]
     Bench(bench::Bench),
+    /// Boundary F1 of the motion detector on synthetic truth and joined Shorin-ryu clips.
+    EvalBoundaries(boundaries::Args),
 }
 
 fn main() -> ExitCode {
@@ -41,7 +52,11 @@ fn main() -> ExitCode {
         Command::Import(a) => offline::import(a),
         Command::Motions(a) => offline::motions(a),
         Command::Rekey(a) => offline::rekey(a),
+        Command::Dictionary(a) => words::dictionary(a),
+        Command::Words(a) => words::words(a),
+        Command::Eval(a) => eval::run(a),
         Command::Bench(b) => bench::run(b),
+        Command::EvalBoundaries(a) => boundaries::run(a),
     };
     match result {
         Ok(code) => code,
