@@ -14,6 +14,10 @@
 //!   for exact distances, and its time range ([`Span`]) for body search. It keeps no unquantized
 //!   values: every mode is defined on levels, and the measured cost of quantization is small
 //!   (DESIGN.md, "What is known"), so ranking by values would change the answers for little gain.
+//! - **Slot order.** [`Index::build`] (start-up) gives each part's slots in key order, so that
+//!   similar keys are neighbours: the first elements' bitmaps are compact slot ranges, and a
+//!   query's candidates share bitmap words and key-table cache lines (measured at 1M motions:
+//!   within:1 and ranked:10 about 25–30 % faster). Later inserts take free or new slots.
 //! - **Key layout.** All keys of a part have one length (`6n` per representative site), set by
 //!   the first motion of the part (reset when the part empties); `n` and `m` are fixed per index:
 //!   after re-keying with other parameters, build a new index.
@@ -21,16 +25,18 @@
 //! # Answering
 //!
 //! Each mode reduces to *conditions* "the letter at element e is one of a set", applied by
-//! `select`: most selective first (sizes kept beside the bitmaps), the two smallest bitmaps
-//! intersected, then each further condition applied to the running set — intersect with the
-//! one letter's bitmap, or subtract the far letters' bitmaps (no union is built). When the
-//! running set is down to [`VERIFY_AT`] slots, the remaining conditions are read from those
-//! slots' keys, prefetched: on a large, cold index a bitmap test of a small set costs a cache
-//! miss per slot *and condition*, a key one per slot for all of them (measured with 200 000
-//! motions in a part, thread CPU time: within:1 and ranked:10 about 25 % faster than bitmaps
-//! alone, exact about even; reading keys at 8192 slots was slower again). A key's letter is
-//! exactly its bitmap membership,
-//! so the answer is the same; nothing is scanned: only slots that survived the bitmaps are read.
+//! `select`: first the condition whose bitmaps span the fewest 2^16-slot chunks (it bounds every
+//! later operation to those containers; with slots in key order the first elements' bitmaps
+//! are compact: exact twice as fast at 1M motions), then the most selective (sizes kept beside
+//! the bitmaps); the first two intersected, then each further condition applied to the running
+//! set — intersect with the one letter's bitmap, or subtract the far letters' bitmaps (no union
+//! is built). When the running set is down to [`VERIFY_AT`] slots, the remaining conditions are
+//! read from those slots' keys, prefetched: on a large, cold index a bitmap test of a small set
+//! costs a cache miss per slot *and condition*, a key one per slot for all of them (measured
+//! with 200 000 motions in a part, thread CPU time: within:1 and ranked:10 about 25 % faster
+//! than bitmaps alone, exact about even; reading keys at 8192 slots was slower again). A key's
+//! letter is exactly its bitmap membership, so the answer is the same; nothing is scanned: only
+//! slots that survived the bitmaps are read.
 //!
 //! - `exact`: one condition per defined element, its letter.
 //! - `within:K`: per defined element, the letters within K (circular on angles); an element
@@ -50,7 +56,7 @@
 use super::body::Shared;
 use super::distance::{accepts, nearer, Compiled};
 use super::{Hit, Mode, SearchError};
-use crate::key::KeyParams;
+use crate::key::{Key, KeyParams};
 use crate::part::Part;
 use crate::pattern::Pattern;
 use crate::store::{MotionId, MotionRecord, Store, TakeId};
@@ -70,6 +76,20 @@ pub struct Span {
 impl Span {
     pub fn of(rec: &MotionRecord) -> Span {
         Span { take: rec.take, start: rec.start, end: rec.end }
+    }
+}
+
+/// What the index keeps of a record, while building.
+struct Entry {
+    id: MotionId,
+    part: Part,
+    span: Span,
+    key: Key,
+}
+
+impl Entry {
+    fn of(r: &MotionRecord) -> Entry {
+        Entry { id: r.id, part: r.part, span: Span::of(r), key: r.key.clone() }
     }
 }
 
@@ -97,6 +117,9 @@ pub(super) struct PartIndex {
     postings: Vec<RoaringBitmap>,
     /// `postings[i].len()`, kept beside (reading it from the bitmaps chases cold pointers).
     counts: Vec<u32>,
+    /// A range `(lo, hi)` of 2^16-slot chunks holding every member of `postings[i]` (widened on
+    /// insert, never narrowed: an estimate of the containers an operation on it touches).
+    chunks: Vec<(u16, u16)>,
     /// See [`VERIFY_AT`].
     verify_at: u64,
 }
@@ -113,6 +136,7 @@ impl PartIndex {
             alive: RoaringBitmap::new(),
             postings: Vec::new(),
             counts: Vec::new(),
+            chunks: Vec::new(),
             verify_at: VERIFY_AT,
         }
     }
@@ -128,6 +152,7 @@ impl PartIndex {
             self.len = key.len();
             self.postings = vec![RoaringBitmap::new(); self.len * self.m];
             self.counts = vec![0; self.len * self.m];
+            self.chunks = vec![(u16::MAX, 0); self.len * self.m];
         }
         debug_assert_eq!(key.len(), self.len);
         let slot = match self.free.pop() {
@@ -149,6 +174,9 @@ impl PartIndex {
         for (e, &l) in key.iter().enumerate() {
             self.postings[e * self.m + l as usize].insert(slot);
             self.counts[e * self.m + l as usize] += 1;
+            let (lo, hi) = &mut self.chunks[e * self.m + l as usize];
+            let c = (slot >> 16) as u16;
+            (*lo, *hi) = ((*lo).min(c), (*hi).max(c));
         }
         self.alive.insert(slot);
         slot
@@ -226,7 +254,10 @@ impl PartIndex {
     /// The condition "letter at `e` is one of `near`" with the size of its set.
     fn cond(&self, e: usize, near: u32) -> Cond {
         let size = letters(near).map(|l| self.counts[e * self.m + l as usize] as u64).sum();
-        Cond { e, near, size }
+        let (lo, hi) = letters(near)
+            .map(|l| self.chunks[e * self.m + l as usize])
+            .fold((u16::MAX, 0), |(a, b), (lo, hi)| (a.min(lo), b.max(hi)));
+        Cond { e, near, size, chunks: hi.saturating_sub(lo) as u32 + 1 }
     }
 
     /// The slots meeting every condition. Bitmaps first, most selective first: the two smallest
@@ -240,6 +271,11 @@ impl PartIndex {
         let full = (1u32 << self.m) - 1;
         conds.retain(|c| c.near != full);
         conds.sort_unstable_by_key(|c| c.size);
+        // The first condition bounds every later operation to its chunks: take the narrowest
+        // (with slots in key order, the first elements' bitmaps are compact ranges).
+        if let Some(i) = (0..conds.len()).min_by_key(|&i| (conds[i].chunks, i)) {
+            conds[..=i].rotate_right(1);
+        }
         let Some(first) = conds.first() else {
             return self.alive.clone();
         };
@@ -404,6 +440,8 @@ struct Cond {
     e: usize,
     near: u32,
     size: u64,
+    /// Chunks of 2^16 slots its bitmaps span (see `PartIndex::chunks`).
+    chunks: u32,
 }
 
 /// The letters of a mask.
@@ -428,13 +466,27 @@ impl Index {
     }
 
     /// An index of `motions` (for example the store's at start-up).
+    ///
+    /// Each part's motions are given slots in key order, so that motions with similar keys sit
+    /// side by side: a query's candidates then share bitmap words and key-table cache lines.
+    /// (Answers do not depend on slot order: ties are broken by motion id.) Should an id come
+    /// twice, its last record counts.
     pub fn build<R: Borrow<MotionRecord>>(
         params: KeyParams,
         motions: impl IntoIterator<Item = R>,
     ) -> Result<Index, SearchError> {
+        Index::build_entries(params, motions.into_iter().map(|r| Entry::of(r.borrow())).collect())
+    }
+
+    fn build_entries(params: KeyParams, mut entries: Vec<Entry>) -> Result<Index, SearchError> {
+        // The last record of each id (stable sort: input order kept among equal ids).
+        entries.sort_by_key(|e| e.id);
+        entries.reverse();
+        entries.dedup_by_key(|e| e.id);
+        entries.sort_unstable_by(|a, b| (a.part, &a.key, a.id).cmp(&(b.part, &b.key, b.id)));
         let mut ix = Index::new(params);
-        for r in motions {
-            ix.insert(r.borrow())?;
+        for e in &entries {
+            ix.insert_key(e.id, e.part, e.span, e.key.levels())?;
         }
         Ok(ix)
     }
@@ -443,11 +495,8 @@ impl Index {
     /// takes hidden), with the store's key parameters (the default if none were recorded).
     pub fn from_store(store: &Store) -> Result<Index, SearchError> {
         let params = store.params()?.map(|(p, _)| p).unwrap_or_default();
-        let mut ix = Index::new(params);
-        for r in store.all_motions()? {
-            ix.insert(&r?)?;
-        }
-        Ok(ix)
+        let entries = store.all_motions()?.map(|r| r.map(|r| Entry::of(&r))).collect::<Result<Vec<_>, _>>()?;
+        Index::build_entries(params, entries)
     }
 
     pub fn params(&self) -> KeyParams {

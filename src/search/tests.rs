@@ -60,6 +60,50 @@ fn one_part_index() -> Index {
     Index::build(P, motions.iter()).unwrap()
 }
 
+/// More than two 2^16-slot chunks in one part, slots in key order (`build`) and in id order
+/// (`insert`): the bitmaps span several containers and the first condition is chosen by span.
+#[test]
+fn index_matches_the_scan_across_containers() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::SmallRng::seed_from_u64(7);
+    let protos: Vec<Vec<u8>> = (0..40).map(|_| (0..30).map(|_| rng.gen_range(0..5)).collect()).collect();
+    let mut motions = Vec::new();
+    let mut scan = Scan::new(P);
+    for id in 1..=140_000u64 {
+        let proto = &protos[rng.gen_range(0..protos.len())];
+        let key: Vec<u8> = proto.iter().map(|&l| if rng.gen_bool(0.2) { rng.gen_range(0..5) } else { l }).collect();
+        scan.push(MotionId(id), Part::Legs, &key).unwrap();
+        motions.push(MotionRecord {
+            key: Key::from_levels(key, 5).unwrap(),
+            ..rec(id, Part::Legs, 1 + id / 1000, (id % 1000) * 30, BASE)
+        });
+    }
+    let built = Index::build(P, motions.iter()).unwrap();
+    let mut inserted = Index::new(P);
+    for m in &motions {
+        inserted.insert(m).unwrap();
+    }
+    for proto in protos.iter().take(8) {
+        let p = Pattern::new(proto.iter().map(|&l| (!rng.gen_bool(0.2)).then_some(l)).collect());
+        for mode in [Mode::Exact, Mode::Within(1), Mode::Ranked(10)] {
+            let want = scan.search(Part::Legs, &p, mode).unwrap();
+            assert!(mode != Mode::Within(1) || want.len() > 10, "a query that finds something");
+            assert_eq!(built.search(Part::Legs, &p, mode).unwrap(), want, "built, {p} {mode}");
+            assert_eq!(inserted.search(Part::Legs, &p, mode).unwrap(), want, "inserted, {p} {mode}");
+        }
+    }
+}
+
+#[test]
+fn build_keeps_the_last_record_of_an_id() {
+    let b = BASE.as_bytes().to_vec();
+    let other = key_str(&with(b, 0, b'E'));
+    let ix = Index::build(P, [rec(1, Part::Head, 1, 0, BASE), rec(1, Part::Head, 1, 0, &other)]).unwrap();
+    assert_eq!(ix.len(), 1);
+    assert!(ix.search(Part::Head, &pat(BASE), Mode::Exact).unwrap().is_empty());
+    assert_eq!(ids(&ix.search(Part::Head, &pat(&other), Mode::Exact).unwrap()), vec![1]);
+}
+
 #[test]
 fn index_is_shareable_across_threads() {
     fn send_sync<T: Send + Sync>() {}

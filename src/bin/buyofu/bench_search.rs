@@ -238,10 +238,9 @@ pub fn run(motions: usize, json: bool) -> anyhow::Result<ExitCode> {
 
     // The index, through the real insert path.
     let (index, build) = timed(|| -> anyhow::Result<Index> {
-        let mut ix = Index::new(PARAMS);
-        for i in 0..data.ids.len() {
+        let records = (0..data.ids.len()).map(|i| -> anyhow::Result<MotionRecord> {
             let (take, start, end) = data.takes[i];
-            let rec = MotionRecord {
+            Ok(MotionRecord {
                 id: data.ids[i],
                 take,
                 part: data.parts[i],
@@ -253,10 +252,9 @@ pub fn run(motions: usize, json: bool) -> anyhow::Result<ExitCode> {
                 name: None,
                 named_by: None,
                 named_ms: None,
-            };
-            ix.insert(&rec)?;
-        }
-        Ok(ix)
+            })
+        });
+        Ok(Index::build(PARAMS, records.collect::<anyhow::Result<Vec<_>>>()?)?)
     });
     let index = index?;
     say(format!(
@@ -391,7 +389,12 @@ pub fn run(motions: usize, json: bool) -> anyhow::Result<ExitCode> {
     } else {
         println!("search at {motions} motions ({NAMES} names, n = m = 5), p50 / p99 latency including the hit ids:");
         println!("  index exact       {exact50:>9.1} / {exact99:>9.1} µs");
-        println!("  index within:1    {:>9.1} / {:>9.1} µs   (SQLite GLOB p50 {glob50:.0} µs: {:.0}×, scan p50 {:.0} µs: {:.0}×)", lat[1].0, lat[1].1, glob50 / lat[1].0, scan_lat[1], scan_lat[1] / lat[1].0);
+        let (w50, w99, wscan) = (lat[1].0, lat[1].1, scan_lat[1]);
+        println!(
+            "  index within:1    {w50:>9.1} / {w99:>9.1} µs   (SQLite GLOB p50 {glob50:.0} µs: {:.0}×, scan p50 {wscan:.0} µs: {:.0}×)",
+            glob50 / w50,
+            wscan / w50
+        );
         println!(
             "  index ranked:10   {:>9.1} / {:>9.1} µs   (scan p50 {:.0} µs: {:.0}×)",
             lat[2].0,
@@ -399,7 +402,10 @@ pub fn run(motions: usize, json: bool) -> anyhow::Result<ExitCode> {
             scan_lat[2],
             scan_lat[2] / lat[2].0
         );
-        println!("  exact vs SQLite LIKE (p50 {like50:.0} µs): {ratio_sqlite:.0}×;  vs linear scan (p50 {:.0} µs): {ratio_scan:.0}×", scan_lat[0]);
+        let escan = scan_lat[0];
+        println!(
+            "  exact vs SQLite LIKE (p50 {like50:.0} µs): {ratio_sqlite:.0}×;  vs linear scan (p50 {escan:.0} µs): {ratio_scan:.0}×"
+        );
         println!(
             "  targets: exact p99 ≤ 2 ms {}, ≥ 50× SQLite LIKE {}; all {} scan and SQLite answers equal the index's; {:.0} s in all",
             if exact99 <= 2000.0 { "met" } else { "MISSED" },
