@@ -75,17 +75,18 @@ fn flock_device(sensors: usize, erc: Option<u8>, rate: f32) -> Box<dyn Device> {
     Box::new(FlockDevice::new(FlockDeviceConfig { sensors, erc, rate_hz: rate }))
 }
 
+/// A 15-bird Flock measuring the analytic motion in lock step at `rate` Hz, linked at `link`.
+fn lockstep_flock(link: &Path, erc: Option<u8>, rate: f64) -> buyofu_sim::sim::SimHandle {
+    sim::spawn(sim_config(rate, link), flock_device(15, erc, rate as f32), Feed::Motion(Box::new(Analytic { n: 15 })))
+        .unwrap()
+}
+
 #[test]
 fn flock_15_birds_poll_30fps_every_frame_in_order() {
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("tty");
     // Lock step at 30 Hz: each poll is the next measurement, so the truth of frame j is known.
-    let _sim = sim::spawn(
-        sim_config(30.0, &link),
-        flock_device(15, Some(1), 30.0),
-        Feed::Motion(Box::new(Analytic { n: 15 })),
-    )
-    .unwrap();
+    let _sim = lockstep_flock(&link, Some(1), 30.0);
     let rt = runtime();
     let cfg = link_config(&link, Protocol::Flock, 15);
     let origin = transmitter_position(cfg.flock.hemisphere);
@@ -103,12 +104,7 @@ fn flock_15_birds_poll_30fps_every_frame_in_order() {
 fn flock_erc_at_address_2() {
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("tty");
-    let _sim = sim::spawn(
-        sim_config(30.0, &link),
-        flock_device(15, Some(2), 30.0),
-        Feed::Motion(Box::new(Analytic { n: 15 })),
-    )
-    .unwrap();
+    let _sim = lockstep_flock(&link, Some(2), 30.0);
     let rt = runtime();
     let cfg = link_config(&link, Protocol::Flock, 15);
     let origin = transmitter_position(cfg.flock.hemisphere);
@@ -123,12 +119,7 @@ fn flock_stream_mode_at_a_report_rate_that_fits() {
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("tty");
     // 15 birds × 13 bytes at 100 Hz / 2 = 9750 B/s: fits 115200 baud.
-    let _sim = sim::spawn(
-        sim_config(100.0, &link),
-        flock_device(15, Some(1), 100.0),
-        Feed::Motion(Box::new(Analytic { n: 15 })),
-    )
-    .unwrap();
+    let _sim = lockstep_flock(&link, Some(1), 100.0);
     let rt = runtime();
     let mut cfg = link_config(&link, Protocol::Flock, 15);
     cfg.mode = Mode::Stream;
