@@ -181,6 +181,8 @@ pub struct CaptureSetup {
     pub pipeline: Arc<RwLock<PipelineConfig>>,
     pub events: broadcast::Sender<Event>,
     pub link: Arc<LinkStats>,
+    /// The search index, told of every motion stored (it never makes capture wait).
+    pub catalog: Arc<super::catalog::Catalog>,
 }
 
 /// Starts the pipeline thread on the link's frames.
@@ -299,6 +301,7 @@ impl Capture {
     }
 
     fn publish_motions(&mut self) {
+        self.setup.catalog.committed(&self.out);
         for m in self.out.drain(..) {
             if self.setup.events.receiver_count() > 0 {
                 let _ = self.setup.events.send(Event::Motion(Arc::new(m)));

@@ -48,6 +48,7 @@ pub struct Config {
     pub capture: CaptureConfig,
     pub watch: WatchConfig,
     pub pipeline: PipelineConfig,
+    pub search: SearchConfig,
 }
 
 /// `[daemon]`: sockets, database, standard model, clients.
@@ -182,6 +183,31 @@ pub struct WatchConfig {
 impl Default for WatchConfig {
     fn default() -> Self {
         WatchConfig { queue: 256, stuck_ms: 2000, send_buffer: 65536 }
+    }
+}
+
+/// `[search]`: the motion-word dictionary and matching on the query socket.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SearchConfig {
+    /// Variance threshold of the dictionary's partial vectors, levels²: an element keeps its
+    /// mean below it, else `-`.
+    pub threshold: f64,
+    /// Reject distance of `nearest` (mean level difference): a motion farther than this from
+    /// the name nearest to it is retrieved for no name. `None`: no rejection.
+    pub reject: Option<f32>,
+}
+
+impl Default for SearchConfig {
+    fn default() -> Self {
+        SearchConfig { threshold: crate::dictionary::DEFAULT_THRESHOLD, reject: None }
+    }
+}
+
+impl SearchConfig {
+    /// The mode a search without `mode` (or with plain `nearest`) uses.
+    pub fn nearest(&self) -> crate::search::Mode {
+        crate::search::Mode::Nearest { reject: self.reject.unwrap_or(f32::INFINITY) }
     }
 }
 
@@ -377,6 +403,13 @@ impl Config {
             ));
         }
         self.pipeline().validate().map_err(|e| ConfigError::Invalid(format!("pipeline: {e}")))?;
+        let s = &self.search;
+        if !(s.threshold.is_finite() && s.threshold >= 0.0) {
+            return bad(format!("search.threshold = {}: a variance in levels², ≥ 0", s.threshold));
+        }
+        if let Some(r) = s.reject.filter(|r| !(r.is_finite() && *r >= 0.0)) {
+            return bad(format!("search.reject = {r}: a distance in levels, ≥ 0 (leave it out for no rejection)"));
+        }
         self.standard_model()?;
         Ok(())
     }
@@ -426,6 +459,13 @@ mod tests {
         .unwrap();
         let c = Config::parse("[pipeline]\nn = 1\n", "x.toml").unwrap();
         assert!(c.validate().unwrap_err().to_string().contains("pipeline"));
+        let c = Config::parse("[search]\nreject = -1.0\n", "x.toml").unwrap();
+        assert!(c.validate().unwrap_err().to_string().contains("search.reject"));
+        let c = Config::parse("[search]\nthreshold = -0.5\n", "x.toml").unwrap();
+        assert!(c.validate().unwrap_err().to_string().contains("search.threshold"));
+        let c = Config::parse("[search]\nreject = 1.5\n", "x.toml").unwrap();
+        assert_eq!(c.search.nearest(), crate::search::Mode::Nearest { reject: 1.5 });
+        assert!(Config::parse("[search]\nrejct = 1.5\n", "x.toml").is_err());
     }
 
     #[test]

@@ -7,18 +7,16 @@ use super::capture::{CaptureHandle, Event, Op, FLUSHED};
 use super::cut;
 use super::protocol::{CmdResult, Code, ProtoError, Reply};
 use super::server::{Call, Commands, Socket};
+use crate::dictionary::DictionaryError;
 use crate::fields;
 use crate::key::KeyParams;
 use crate::store::{MotionId, MotionRecord, StoreError, TakeId};
 use crate::time::{rfc3339_ms, utc_now_ms};
 use std::time::{Duration, Instant};
 
-/// The control socket's commands.
-///
-/// `dictionary.rebuild` belongs to the dictionary module (`buyofu::dictionary`), which adds
-/// it here when it lands: `c.add("dictionary.rebuild", crate::dictionary::rebuild_command)`,
-/// a [`super::server::Handler`] like those below; naming updates the dictionary through
-/// [`super::server::Ctx::named`]. Until then `dictionary.rebuild` is an unknown command.
+/// The control socket's commands. `dictionary.rebuild` is the search module's
+/// ([`super::search::dictionary_rebuild`]); naming updates the dictionary and the index
+/// through [`super::catalog::Catalog`] (see `name`).
 pub fn commands() -> Commands {
     let mut c = Commands::new(Socket::Control);
     c.add("take.start", take_start)
@@ -30,7 +28,8 @@ pub fn commands() -> Commands {
         .add("calibrate", calibrate)
         .add("status", status)
         .add("rekey", rekey)
-        .add("flush", flush);
+        .add("flush", flush)
+        .add("dictionary.rebuild", super::search::dictionary_rebuild);
     c
 }
 
@@ -45,6 +44,21 @@ pub fn store_error(e: StoreError) -> ProtoError {
         e @ StoreError::BadMotion { .. } => ProtoError::bad_argument(e.to_string()),
         e => ProtoError::internal(format!("database: {e}")),
     }
+}
+
+/// A dictionary error as the client should see it.
+pub fn dictionary_error(e: DictionaryError) -> ProtoError {
+    match e {
+        DictionaryError::Store(e) => store_error(e),
+        e @ DictionaryError::Name { .. } => ProtoError::bad_argument(format!("name: {e}")),
+        e => ProtoError::internal(format!("motion-word dictionary: {e}")),
+    }
+}
+
+/// A take left the searchable motions (discarded or purged): the index and the dictionary
+/// follow. The take's state is already changed, so a failure here is the daemon's fault.
+fn hide_take(c: &Call<'_>, take: TakeId) -> Result<(), ProtoError> {
+    c.ctx.catalog.hide_take(&c.ctx.store, take).map(|_| ()).map_err(ProtoError::internal)
 }
 
 fn capture<'a>(c: &Call<'a>) -> &'a CaptureHandle {
@@ -67,13 +81,18 @@ fn take_discard(c: &Call<'_>) -> CmdResult {
     c.req.allow(&["take"])?;
     let take = TakeId(c.req.u64("take")?);
     if capture(c).shared.open_take() == Some(take) {
-        return capture(c).call(Op::Discard { take }, CaptureHandle::TIMEOUT);
+        let reply = capture(c).call(Op::Discard { take }, CaptureHandle::TIMEOUT)?;
+        hide_take(c, take)?;
+        return Ok(reply);
     }
     let rec = c.ctx.store.discard_take(take).map_err(store_error)?;
     if capture(c).shared.open_take() == Some(take) {
         // Cannot happen (ids are never reused), but never leave a writer on a discarded take.
-        return capture(c).call(Op::Discard { take }, CaptureHandle::TIMEOUT);
+        let reply = capture(c).call(Op::Discard { take }, CaptureHandle::TIMEOUT)?;
+        hide_take(c, take)?;
+        return Ok(reply);
     }
+    hide_take(c, take)?;
     tracing::info!("take {take} discarded by uid {:?}", c.uid);
     Ok(Reply::ack("take.discard", fields! { "take" => take.0, "state" => rec.state.name(), "frames" => rec.frames }))
 }
@@ -84,6 +103,7 @@ fn take_purge(c: &Call<'_>) -> CmdResult {
     let rec = c.ctx.store.take(take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(take)))?;
     let motions = c.ctx.store.motions_of_take(take).map(|m| m.len()).unwrap_or(0);
     c.ctx.store.purge_take(take).map_err(store_error)?;
+    hide_take(c, take)?;
     tracing::warn!("take {take} purged by uid {:?}: {} frames and {motions} motions deleted", c.uid, rec.frames);
     Ok(Reply::ack("take.purge", fields! { "take" => take.0, "frames" => rec.frames, "motions" => motions }))
 }
@@ -103,7 +123,9 @@ fn name(c: &Call<'_>) -> CmdResult {
         let store = &c.ctx.store;
         let before = store.motion(id).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoMotion(id)))?;
         let ms = utc_now_ms();
-        store.set_name(id, &name, c.uid, ms).map_err(store_error)?;
+        // Through the dictionary: it subtracts the old name's counts before adding the new
+        // one's, which needs the old name, so it must see the change before the store does.
+        c.ctx.catalog.name_motion(store, id, &name, c.uid, ms).map_err(dictionary_error)?;
         let history = store.name_history(id).map_err(store_error)?;
         let rec = store.motion(id).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoMotion(id)))?;
         run_hooks(c, &[rec]);
@@ -217,8 +239,12 @@ fn rekey(c: &Call<'_>) -> CmdResult {
     });
     let ok = result.is_ok();
     let end = capture(c).call(Op::EndRekey { params: ok.then_some(params) }, CaptureHandle::TIMEOUT);
+    // Keys changed (even a failed re-keying may have rewritten some): index and dictionary
+    // are rebuilt under the parameters in force.
+    let reloaded = c.ctx.catalog.reload(&c.ctx.store).map_err(ProtoError::internal);
     let report = result.map_err(|e| ProtoError::internal(format!("rekey: {e}")))?;
     end?;
+    reloaded?;
     tracing::info!("re-keyed with n = {n}, m = {m} by uid {:?}: {report:?}", c.uid);
     Ok(Reply::ack(
         "rekey",

@@ -245,3 +245,37 @@ mod tests {
         assert!(v["sensors"].is_null());
     }
 }
+
+/// A distance as replies show it: levels, to 4 decimals (the library's `f32`, without the
+/// float noise of its decimal expansion).
+pub fn distance(d: f32) -> Value {
+    json!((d as f64 * 1e4).round() / 1e4)
+}
+
+/// One hit of a part search: the motion as stored and its distance to the searched key.
+pub fn hit(m: &MotionRecord, d: f32) -> Value {
+    json!({
+        "motion": m.id.0,
+        "take": m.take.0,
+        "part": m.part.name(),
+        "frames": [m.start, m.end],
+        "key": m.key.to_string(),
+        "distance": distance(d),
+        "name": m.name,
+    })
+}
+
+/// One hit of a body search: a shared range, its summed (or, for `nearest`, mean)
+/// distance, the motion standing for each part there, and the range's name (that of the
+/// first of its motions, in part order, that has one).
+pub fn body_hit(h: &crate::search::BodyHit, names: &[Option<String>]) -> Value {
+    let motions: serde_json::Map<String, Value> =
+        h.motions.iter().map(|(p, id)| (p.name().into(), json!(id.0))).collect();
+    json!({
+        "take": h.span.take.0,
+        "frames": [h.span.start, h.span.end],
+        "distance": distance(h.distance),
+        "motions": motions,
+        "name": names.iter().flatten().next(),
+    })
+}

@@ -11,12 +11,14 @@
 //! - [`sockets`]: run directory and socket files, modes and group, stale and live sockets,
 //!   socket activation.
 //! - [`server`]: connections and command dispatch; [`control`] and [`query`]: the
-//!   commands; [`watch`]: pushed events.
+//!   commands; [`search`]: the search commands; [`watch`]: pushed events.
+//! - [`catalog`]: the search index and the motion-word dictionary, kept current.
 //! - [`capture`]: the pipeline thread; [`live`]: one take, raw first; [`cut`]: motions
 //!   from stored frames; [`actors`]: calibrations; [`json`]: the objects' shapes.
 
 pub mod actors;
 pub mod capture;
+pub mod catalog;
 pub mod config;
 pub mod control;
 pub mod cut;
@@ -24,6 +26,7 @@ pub mod json;
 pub mod live;
 pub mod protocol;
 pub mod query;
+pub mod search;
 pub mod server;
 pub mod sockets;
 pub mod watch;
@@ -142,6 +145,12 @@ async fn serve(
     };
     let (control_l, query_l) = (to_tokio(control_l)?, to_tokio(query_l)?);
 
+    // The index before the pipeline thread stores anything.
+    let catalog = {
+        let (store, threshold) = (store.clone(), config.search.threshold);
+        tokio::task::spawn_blocking(move || catalog::Catalog::open(&store, threshold)).await??
+    };
+    let catalog = Arc::new(catalog);
     let (tx, rx) = crossbeam_channel::bounded(config.capture.queue);
     let link = crate::link::spawn(config.link(), tx)?;
     let (events, _) = tokio::sync::broadcast::channel(config.watch.queue);
@@ -154,6 +163,7 @@ async fn serve(
         pipeline: pipeline.clone(),
         events: events.clone(),
         link: link.stats.clone(),
+        catalog: catalog.clone(),
     };
     let (capture, thread) = capture::spawn(setup, rx).context("starting the pipeline thread")?;
     let ctx = Arc::new(server::Ctx {
@@ -165,7 +175,9 @@ async fn serve(
         capture: capture.clone(),
         link: link.stats.clone(),
         events,
-        named: Vec::new(),
+        catalog,
+        // Motions named by range are new motions: the index and the dictionary take them.
+        named: vec![Box::new(|ctx: &server::Ctx, named: &[crate::store::MotionRecord]| ctx.catalog.committed(named))],
     });
     let tables = Arc::new(server::Tables { control: control::commands(), query: query::commands() });
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);

@@ -50,6 +50,13 @@ pub enum Code {
     Busy,
     /// The daemon is stopping.
     ShuttingDown,
+    /// A search name has words no teacher motion has (the message lists them with the
+    /// closest known words).
+    UnknownWord,
+    /// The key generated from a search name (or given) is all `-`: it says nothing to compare.
+    BlankKey,
+    /// A body search on a database without time ranges shared by all five parts.
+    NoSharedRanges,
     /// A fault of the daemon or its database (the message says which).
     Internal,
 }
@@ -72,12 +79,15 @@ impl Code {
             Code::Timeout => "timeout",
             Code::Busy => "busy",
             Code::ShuttingDown => "shutting_down",
+            Code::UnknownWord => "unknown_word",
+            Code::BlankKey => "blank_key",
+            Code::NoSharedRanges => "no_shared_ranges",
             Code::Internal => "internal",
         }
     }
 
     /// Every code (for the documentation test).
-    pub const ALL: [Code; 16] = [
+    pub const ALL: [Code; 19] = [
         Code::LineTooLong,
         Code::BadJson,
         Code::NotObject,
@@ -93,6 +103,9 @@ impl Code {
         Code::Timeout,
         Code::Busy,
         Code::ShuttingDown,
+        Code::UnknownWord,
+        Code::BlankKey,
+        Code::NoSharedRanges,
         Code::Internal,
     ];
 }

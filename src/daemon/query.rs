@@ -1,10 +1,12 @@
 //! The query socket's commands (downstream programs): motions, takes, devices, the
-//! latest frame. `watch` is handled by the connection itself ([`super::watch`]). Every
-//! command here only reads.
+//! latest frame, and the searches ([`super::search`]). `watch` is handled by the
+//! connection itself ([`super::watch`]). Every command here only reads (a search may catch
+//! the stored motion-word dictionary up with motions named since).
 
 use super::cut;
 use super::json::{self, Kind};
 use super::protocol::{CmdResult, Code, ProtoError, Reply};
+use super::search;
 use super::server::{Call, Commands, Socket};
 use crate::fields;
 use crate::store::{MotionId, MotionRecord, StoreError, TakeId};
@@ -17,17 +19,15 @@ use super::control::store_error;
 pub const MAX_LIMIT: u64 = 1000;
 pub const DEFAULT_LIMIT: u64 = 100;
 
-/// The query socket's commands.
-///
-/// The search commands — `search`, `search.like`, `search.key` and `words` — belong to the
-/// search module (`buyofu::search`), which adds them here when it lands, e.g.
-/// `c.add("search", crate::search::search_command)`: each a [`super::server::Handler`]
-/// (a plain function of a [`Call`], run on the blocking pool, with the store, the pipeline
-/// settings and the standard model in [`super::server::Ctx`]). Until then they are unknown
-/// commands.
+/// The query socket's commands; the search commands (`search`, `search.like`,
+/// `search.key`, `words`) are [`super::search`]'s.
 pub fn commands() -> Commands {
     let mut c = Commands::new(Socket::Query);
     c.add("motion", motion).add("motions", motions).add("takes", takes).add("devices", devices).add("poll", poll);
+    c.add("search", search::search)
+        .add("search.like", search::search_like)
+        .add("search.key", search::search_key)
+        .add("words", search::words);
     c
 }
 

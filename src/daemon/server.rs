@@ -61,6 +61,8 @@ pub struct Ctx {
     pub capture: CaptureHandle,
     pub link: Arc<LinkStats>,
     pub events: broadcast::Sender<Event>,
+    /// The search index and the motion-word dictionary.
+    pub catalog: Arc<super::catalog::Catalog>,
     /// Run after each successful `name`, in order.
     pub named: Vec<NamedHook>,
 }

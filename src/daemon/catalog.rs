@@ -1,0 +1,218 @@
+//! The daemon's search state: the in-memory inverted index of every searchable motion and
+//! the motion-word dictionary, both kept current while the daemon runs.
+//!
+//! **Index.** Built from the store at start ([`Index::from_store`]: discarded takes left
+//! out). Motions the pipeline thread commits during a take reach it through
+//! [`Catalog::committed`], which must never make capture wait on a search: the records go
+//! to a small pending list (a mutex held only to push or to take the list), and the
+//! pipeline thread applies them itself only when the index lock is free at that moment
+//! (`try_write`); otherwise the next search applies them before it reads. So a search sees
+//! every motion committed before it began. Discarded and purged takes are remembered
+//! (`hidden`), so that a record of such a take still pending is never inserted after its
+//! take was removed. After re-keying the index is rebuilt (its key parameters changed).
+//!
+//! **Dictionary.** The stored one, opened (and caught up) at start; naming a motion goes
+//! through [`Dictionary::name_motion`], which subtracts the old name's contributions and
+//! adds the new one's (so renaming does not double-count) with a crash-safe mark in the
+//! store. Motions named by range, and named motions the pipeline cuts later, are new
+//! motions: they mark the dictionary stale, and the next use catches it up
+//! ([`Dictionary::sync`]), as do discarding and purging. Searches share a read lock.
+
+use crate::dictionary::{Dictionary, DictionaryError};
+use crate::part::Part;
+use crate::search::{Index, SearchError, Span};
+use crate::store::{MotionId, MotionRecord, Store, TakeId};
+use std::collections::HashSet;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Mutex, RwLock, RwLockReadGuard, RwLockWriteGuard};
+use std::time::Instant;
+
+/// What the index needs of a committed motion.
+#[derive(Clone, Debug)]
+struct Pending {
+    id: MotionId,
+    part: Part,
+    span: Span,
+    key: Vec<u8>,
+}
+
+/// The index and what it must never hold again.
+pub struct Live {
+    pub index: Index,
+    /// Takes discarded or purged while the daemon runs.
+    hidden: HashSet<TakeId>,
+}
+
+impl Live {
+    fn insert(&mut self, p: &Pending) {
+        if self.hidden.contains(&p.span.take) {
+            return;
+        }
+        if let Err(e) = self.index.insert_key(p.id, p.part, p.span, &p.key) {
+            tracing::warn!("search index: motion {} left out: {e}", p.id);
+        }
+    }
+}
+
+/// See the module documentation.
+pub struct Catalog {
+    live: RwLock<Live>,
+    pending: Mutex<Vec<Pending>>,
+    dict: RwLock<Dictionary>,
+    /// Named motions were added since the dictionary last caught up.
+    dict_stale: AtomicBool,
+    threshold: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum CatalogError {
+    #[error("search index: {0}")]
+    Index(#[from] SearchError),
+    #[error("motion-word dictionary: {0}")]
+    Dictionary(#[from] DictionaryError),
+}
+
+fn read<T>(l: &RwLock<T>) -> RwLockReadGuard<'_, T> {
+    l.read().unwrap_or_else(|e| e.into_inner())
+}
+
+fn write<T>(l: &RwLock<T>) -> RwLockWriteGuard<'_, T> {
+    l.write().unwrap_or_else(|e| e.into_inner())
+}
+
+impl Catalog {
+    /// The index built from the store and the stored dictionary caught up with it (built
+    /// when there is none); logs how long each took.
+    pub fn open(store: &Store, threshold: f64) -> Result<Catalog, CatalogError> {
+        let t = Instant::now();
+        let index = Index::from_store(store)?;
+        tracing::info!(
+            "search index: {} motions, {} ranges shared by all parts, built in {:.3} s",
+            index.len(),
+            index.shared_ranges(),
+            t.elapsed().as_secs_f64()
+        );
+        let t = Instant::now();
+        let (dict, report) = Dictionary::open_report(store, threshold)?;
+        let teachers: u64 = Part::ALL.iter().map(|&p| dict.teacher_count(p)).sum();
+        tracing::info!(
+            "motion-word dictionary: {} words from {teachers} teacher motions, opened in {:.3} s ({})",
+            dict.vocabulary().len(),
+            t.elapsed().as_secs_f64(),
+            match &report.rebuilt {
+                Some(why) => format!("rebuilt: {why}"),
+                None =>
+                    format!("{} teacher motions added, {} subtracted since last time", report.added, report.removed),
+            }
+        );
+        Ok(Catalog {
+            live: RwLock::new(Live { index, hidden: HashSet::new() }),
+            pending: Mutex::new(Vec::new()),
+            dict: RwLock::new(dict),
+            dict_stale: AtomicBool::new(false),
+            threshold,
+        })
+    }
+
+    fn pending(&self) -> std::sync::MutexGuard<'_, Vec<Pending>> {
+        self.pending.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Applies the pending records (the caller holds the write lock).
+    fn apply(&self, live: &mut Live) {
+        let batch = std::mem::take(&mut *self.pending());
+        for p in &batch {
+            live.insert(p);
+        }
+    }
+
+    /// Motions just stored (by the pipeline thread, or named by range): queued for the
+    /// index, and applied at once if nobody is searching. Never waits for a search.
+    pub fn committed(&self, recs: &[MotionRecord]) {
+        if recs.is_empty() {
+            return;
+        }
+        if recs.iter().any(|r| r.name.is_some()) {
+            self.dict_stale.store(true, Ordering::Release);
+        }
+        self.pending().extend(recs.iter().map(|r| Pending {
+            id: r.id,
+            part: r.part,
+            span: Span::of(r),
+            key: r.key.levels().to_vec(),
+        }));
+        if let Ok(mut live) = self.live.try_write() {
+            self.apply(&mut live);
+        }
+    }
+
+    /// The index with every motion committed so far, for reading.
+    pub fn index(&self) -> RwLockReadGuard<'_, Live> {
+        if !self.pending().is_empty() {
+            let mut live = write(&self.live);
+            self.apply(&mut live);
+        }
+        read(&self.live)
+    }
+
+    /// A take was discarded or purged: its motions leave the index (for good) and the
+    /// dictionary subtracts its teacher motions.
+    pub fn hide_take(&self, store: &Store, take: TakeId) -> Result<usize, CatalogError> {
+        let removed = {
+            let mut live = write(&self.live);
+            self.apply(&mut live);
+            live.hidden.insert(take);
+            live.index.remove_take(take)
+        };
+        write(&self.dict).sync(store)?;
+        Ok(removed)
+    }
+
+    /// Rebuilds the index and reopens the dictionary from the store (after re-keying).
+    pub fn reload(&self, store: &Store) -> Result<(), CatalogError> {
+        let t = Instant::now();
+        {
+            let mut live = write(&self.live);
+            // Every pending record is in the store already: the new index has it.
+            self.pending().clear();
+            live.index = Index::from_store(store)?;
+        }
+        *write(&self.dict) = Dictionary::open(store, self.threshold)?;
+        self.dict_stale.store(false, Ordering::Release);
+        tracing::info!("search index and dictionary reloaded in {:.3} s", t.elapsed().as_secs_f64());
+        Ok(())
+    }
+
+    /// The dictionary, caught up first if named motions were added since.
+    pub fn dictionary(&self, store: &Store) -> Result<RwLockReadGuard<'_, Dictionary>, CatalogError> {
+        if self.dict_stale.swap(false, Ordering::AcqRel) {
+            if let Err(e) = write(&self.dict).sync(store) {
+                self.dict_stale.store(true, Ordering::Release);
+                return Err(e.into());
+            }
+        }
+        Ok(read(&self.dict))
+    }
+
+    /// Names (or renames) a motion in the store and in the dictionary.
+    pub fn name_motion(
+        &self,
+        store: &Store,
+        id: MotionId,
+        name: &str,
+        uid: Option<u32>,
+        ms: i64,
+    ) -> Result<(), DictionaryError> {
+        write(&self.dict).name_motion(store, id, name, uid, ms)
+    }
+
+    /// Rebuilds the dictionary from every named motion of the takes not discarded.
+    pub fn rebuild_dictionary(&self, store: &Store) -> Result<RwLockReadGuard<'_, Dictionary>, CatalogError> {
+        {
+            let mut d = write(&self.dict);
+            *d = Dictionary::rebuild(store, self.threshold)?;
+            self.dict_stale.store(false, Ordering::Release);
+        }
+        Ok(read(&self.dict))
+    }
+}
