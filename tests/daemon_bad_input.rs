@@ -60,9 +60,10 @@ fn bad_input_is_answered_and_changes_nothing() {
     assert_eq!((r["code"].clone(), r["id"].clone()), (json!("missing_cmd"), json!("x1")), "{r}");
     contains(&c.err(json!({"cmd": 7}), "missing_cmd"), &["\"cmd\" must be a string"]);
 
-    // Unknown commands (the search commands are not there yet), on the wrong socket too.
+    // Unknown commands, on the wrong socket too.
     contains(&c.err(json!({"cmd": "take.begin"}), "unknown_command"), &["take.begin", "take.start"]);
-    contains(&c.err(json!({"cmd": "search", "name": "Gedan > Jodan"}), "unknown_command"), &["search"]);
+    contains(&c.err(json!({"cmd": "search", "name": "Gedan > Jodan"}), "unknown_command"), &["query socket"]);
+    contains(&q.err(json!({"cmd": "dictionary.rebuild"}), "unknown_command"), &["control socket"]);
     contains(&c.err(json!({"cmd": "takes"}), "unknown_command"), &["query socket"]);
     contains(&q.err(json!({"cmd": "take.stop"}), "unknown_command"), &["control socket"]);
 
@@ -100,6 +101,14 @@ fn bad_input_is_answered_and_changes_nothing() {
         (json!({"cmd": "watch", "motions": "yes"}), vec!["motions", "true or false"]),
         (json!({"cmd": "poll", "frames": 1}), vec!["frames"]),
         (json!({"cmd": "takes", "all": true}), vec!["all"]),
+        (json!({"cmd": "search", "name": 5}), vec!["name", "must be a string"]),
+        (json!({"cmd": "search", "name": "Age Uke", "part": "tail"}), vec!["tail", "body"]),
+        (json!({"cmd": "search", "name": "Age Uke", "mode": "fuzzy"}), vec!["fuzzy", "modes"]),
+        (json!({"cmd": "search", "name": "Age Uke", "limit": 5000}), vec!["limit"]),
+        (json!({"cmd": "search.key", "key": "ABC", "part": "right_arm"}), vec!["key"]),
+        (json!({"cmd": "search.key", "key": "A".repeat(30)}), vec!["part"]),
+        (json!({"cmd": "search.like", "motion": "x"}), vec!["motion", "non-negative integer"]),
+        (json!({"cmd": "words", "all": true}), vec!["all"]),
     ] {
         let msg = q.err(req.clone(), "bad_argument");
         contains(&msg, &words);
@@ -117,6 +126,13 @@ fn bad_input_is_answered_and_changes_nothing() {
     contains(&c.err(json!({"cmd": "rekey", "n": 6, "m": 6}), "take_open"), &["stop it first"]);
     contains(&q.err(json!({"cmd": "motion", "motion": 999}), "no_such_motion"), &["999"]);
     contains(&q.err(json!({"cmd": "motions", "take": 999}), "no_such_take"), &["999"]);
+    contains(&q.err(json!({"cmd": "search.like", "motion": 999}), "no_such_motion"), &["999"]);
+    // Unknown motion words (nothing is named yet: the dictionary is empty, and says so).
+    contains(
+        &q.err(json!({"cmd": "search", "name": "Gedan > Jodan"}), "unknown_word"),
+        &["'gedan'", "'jodan'", "dictionary is empty"],
+    );
+    contains(&q.err(json!({"cmd": "search.key", "key": "-".repeat(30), "part": "legs"}), "blank_key"), &["all '-'"]);
 
     // Random garbage lines: one ERROR each, never a crash.
     let mut rng = rand::rngs::SmallRng::seed_from_u64(11);
