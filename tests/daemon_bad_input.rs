@@ -83,6 +83,8 @@ fn bad_input_is_answered_and_changes_nothing() {
         (json!({"cmd": "name", "take": -1, "from": 0, "to": 9, "name": "A"}), vec!["take"]),
         (json!({"cmd": "name", "take": 1, "from": 5, "to": 6, "name": "A"}), vec!["2 frames"]),
         (json!({"cmd": "name", "name": "A"}), vec!["motion", "take"]),
+        (json!({"cmd": "name", "motion": 1, "name": "A > B > C"}), vec!["cannot be used"]),
+        (json!({"cmd": "name", "take": 1, "from": 0, "to": 9, "name": "- _ -"}), vec!["cannot be used"]),
         (json!({"cmd": "calibrate", "actor": []}), vec!["actor", "an array"]),
         (json!({"cmd": "rekey", "n": "five", "m": 5}), vec!["n"]),
         (json!({"cmd": "rekey", "n": 1, "m": 5}), vec!["n = 1"]),

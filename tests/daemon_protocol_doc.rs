@@ -62,12 +62,14 @@ fn every_example_of_the_protocol_document_gets_a_reply_of_its_shape() {
     assert_shape(example(&doc.all, "greeting", "VERSION"), &c.version, "VERSION");
     assert_shape(example(&doc.all, "greeting", "VERSION"), &q.version, "VERSION");
     doc.send(&mut w, "watch");
+    // Before any motion: no range is shared by all parts.
+    doc.send(&mut q, "error.query.no_shared_ranges");
 
     doc.send(&mut c, "calibrate");
     doc.send(&mut c, "take.start");
     std::thread::sleep(Duration::from_millis(900));
     doc.send(&mut c, "status");
-    doc.send(&mut c, "mark");
+    let mark = doc.send(&mut c, "mark");
     std::thread::sleep(Duration::from_millis(500));
     doc.send(&mut c, "mark.part");
     doc.send(&mut c, "flush");
@@ -82,6 +84,17 @@ fn every_example_of_the_protocol_document_gets_a_reply_of_its_shape() {
     doc.push("MOTION", &motion);
 
     for label in ["takes", "motions", "motion", "motion.frames", "motion.standardized", "devices"] {
+        doc.send(&mut q, label);
+    }
+
+    // Teacher data for the searches: the first marked range named as a whole (five new
+    // motions sharing it), and the right arm's next range.
+    let seq = mark["seq"].as_u64().expect("mark seq");
+    c.ok(serde_json::json!({"cmd": "name", "take": 1, "from": 0, "to": seq, "name": "Age Uke"}));
+    c.ok(serde_json::json!({"cmd": "name", "take": 1, "part": "right_arm", "from": seq, "to": seq + 12,
+        "name": "Gedan Barai > Age Uke"}));
+    doc.send(&mut c, "dictionary.rebuild");
+    for label in ["words", "search", "search.part", "search.like", "search.key"] {
         doc.send(&mut q, label);
     }
     doc.send(&mut c, "rekey");
@@ -99,7 +112,7 @@ fn every_example_of_the_protocol_document_gets_a_reply_of_its_shape() {
     let errors: Vec<String> = doc
         .all
         .iter()
-        .filter(|e| e.role == "request" && e.label.starts_with("error."))
+        .filter(|e| e.role == "request" && e.label.starts_with("error.") && !doc.sent.contains(&e.label))
         .map(|e| e.label.clone())
         .collect();
     for label in errors {

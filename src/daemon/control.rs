@@ -149,6 +149,9 @@ fn name(c: &Call<'_>) -> CmdResult {
     let part = r.opt_part("part")?;
     let (from, to) = (r.u64("from")?, r.u64("to")?);
     let name = r.str("name")?.trim().to_string();
+    // Refused before anything is cut: the dictionary could not use it.
+    crate::name::Name::parse(&name, None)
+        .map_err(|e| ProtoError::bad_argument(format!("name: the name '{name}' cannot be used: {e}")))?;
     if to < from.saturating_add(2) {
         return Err(ProtoError::bad_argument(format!(
             "name: frames {from}..{to} (end exclusive) hold fewer than the 2 frames a key needs"

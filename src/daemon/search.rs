@@ -86,7 +86,9 @@ fn catalog_error(e: CatalogError) -> ProtoError {
 fn search_error(cmd: &str, e: SearchError) -> ProtoError {
     let msg = format!("{cmd}: {e}");
     match e {
-        SearchError::NoSharedRanges => ProtoError::new(Code::NoSharedRanges, msg),
+        SearchError::NoSharedRanges => {
+            ProtoError::new(Code::NoSharedRanges, format!("{msg}; search one part with \"part\""))
+        }
         SearchError::BlankPattern { .. } | SearchError::BlankBody => ProtoError::new(Code::BlankKey, msg),
         SearchError::NoMotion(_) => ProtoError::new(Code::NoSuchMotion, msg),
         SearchError::PatternLength { .. }
@@ -261,6 +263,10 @@ pub fn search(c: &Call<'_>) -> CmdResult {
             part_reply(c, head(Some(canon), None), part, mode, &pattern, &hits, limit)
         }
         Target::Body => {
+            // Before the words: without shared ranges no name could find anything.
+            if c.ctx.catalog.index().index.shared_ranges() == 0 {
+                return Err(search_error("search", SearchError::NoSharedRanges));
+            }
             let mut query = Vec::new();
             let mut why = Vec::new();
             for p in Part::ALL {
