@@ -221,31 +221,6 @@ pub fn std_frames_value(frames: &[(u64, StdFrame)], sites: &SiteMap) -> Value {
     serde_json::from_str(&s).unwrap_or(Value::Null)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::frame::{Pose, Sample};
-
-    #[test]
-    fn frames_are_valid_json_even_with_odd_numbers() {
-        let mut f = Frame::new(3);
-        f.samples_mut()[0] =
-            Sample::valid(Pose { pos: glam::Vec3::new(0.5, f32::NAN, -1.25), rot: glam::Quat::IDENTITY });
-        let live = LiveFrame { take: Some((crate::store::TakeId(2), 7)), ms: 0, frame: f, std: None };
-        let sites = SiteMap::default_for(3);
-        let mut s = String::new();
-        write_frame_line(&mut s, &live, Kind::Raw, &sites);
-        let v: Value = serde_json::from_str(&s).unwrap();
-        assert_eq!(v["class"], "FRAME");
-        assert_eq!(v["seq"], 7);
-        assert_eq!(v["sensors"][0]["pos"], json!([0.5, null, -1.25]));
-        assert_eq!(v["sensors"][2]["site"], "waist");
-        write_frame_line(&mut s, &live, Kind::Standardized, &sites);
-        let v: Value = serde_json::from_str(&s).unwrap();
-        assert!(v["sensors"].is_null());
-    }
-}
-
 /// A distance as replies show it: levels, to 4 decimals (the library's `f32`, without the
 /// float noise of its decimal expansion).
 pub fn distance(d: f32) -> Value {
@@ -278,4 +253,29 @@ pub fn body_hit(h: &crate::search::BodyHit, names: &[Option<String>]) -> Value {
         "motions": motions,
         "name": names.iter().flatten().next(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::{Pose, Sample};
+
+    #[test]
+    fn frames_are_valid_json_even_with_odd_numbers() {
+        let mut f = Frame::new(3);
+        f.samples_mut()[0] =
+            Sample::valid(Pose { pos: glam::Vec3::new(0.5, f32::NAN, -1.25), rot: glam::Quat::IDENTITY });
+        let live = LiveFrame { take: Some((crate::store::TakeId(2), 7)), ms: 0, frame: f, std: None };
+        let sites = SiteMap::default_for(3);
+        let mut s = String::new();
+        write_frame_line(&mut s, &live, Kind::Raw, &sites);
+        let v: Value = serde_json::from_str(&s).unwrap();
+        assert_eq!(v["class"], "FRAME");
+        assert_eq!(v["seq"], 7);
+        assert_eq!(v["sensors"][0]["pos"], json!([0.5, null, -1.25]));
+        assert_eq!(v["sensors"][2]["site"], "waist");
+        write_frame_line(&mut s, &live, Kind::Standardized, &sites);
+        let v: Value = serde_json::from_str(&s).unwrap();
+        assert!(v["sensors"].is_null());
+    }
 }
