@@ -219,6 +219,11 @@ fn searches_through_the_daemon_are_the_librarys() {
     let renamed = words(&mut q);
     assert_eq!(renamed["age"], before["age"], "{renamed:?}");
     assert_eq!((renamed["mae"], renamed["geri"]), (1, 1), "{renamed:?}");
+    // Naming a range (new motions, one per part) counts them without a rebuild too.
+    let (from, to) = shared_ranges(&ms3)[1];
+    c.ok(json!({"cmd": "name", "take": t3, "from": from, "to": to, "name": "Kiba Dachi"}));
+    let kiba = words(&mut q);
+    assert_eq!((kiba.get("kiba"), kiba.get("dachi")), (Some(&5), Some(&5)), "{kiba:?}");
     // The motion named by range is found, under its name.
     let r = q
         .ok(json!({"cmd": "search", "name": "Gedan Barai", "part": "right_arm", "mode": "ranked:1000", "limit": 1000}));
@@ -329,6 +334,18 @@ fn searches_through_the_daemon_are_the_librarys() {
     q.err(json!({"cmd": "search.like", "motion": t1_arm, "part": "body"}), "bad_argument");
     c.err(json!({"cmd": "dictionary.rebuild", "now": true}), "bad_argument");
     let final_words = words(&mut q);
+
+    // Re-keying rebuilds the index and the dictionary under the new parameters (and back:
+    // the keys come from the same raw frames, so the library below sees the same keys).
+    c.ok(json!({"cmd": "rekey", "n": 6, "m": 5}));
+    let r =
+        q.ok(json!({"cmd": "search", "name": "Age Uke", "part": "right_arm", "mode": "ranked:1000", "limit": 1000}));
+    assert_eq!(r["key"].as_str().unwrap().len(), 36, "{r}");
+    assert_eq!(r["hits"].as_array().unwrap().len(), n0, "{r}");
+    assert_eq!(r["hits"][0]["key"].as_str().unwrap().len(), 36, "{r}");
+    q.err(json!({"cmd": "search.key", "key": "A".repeat(30), "part": "right_arm"}), "bad_argument");
+    c.ok(json!({"cmd": "rekey", "n": 5, "m": 5}));
+    assert_eq!(words(&mut q), final_words);
 
     // The library on the same database, offline.
     let status = rig.signal_and_wait(libc::SIGTERM, Duration::from_secs(20));

@@ -216,3 +216,64 @@ impl Catalog {
         Ok(read(&self.dict))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::key::Key;
+    use crate::store::{BoundarySource, NameEntry, NewMotion, TakeSource};
+    use std::sync::Arc;
+    use std::time::Duration;
+
+    fn motion(store: &Store, take: TakeId, start: u64, key: &str, name: Option<&str>) -> MotionRecord {
+        let id = store
+            .add_motion(NewMotion {
+                take,
+                part: Part::RightArm,
+                start,
+                end: start + 10,
+                source: BoundarySource::Supplied,
+                key: key.parse::<Key>().unwrap(),
+                values: Vec::new(),
+                name: name.map(|n| NameEntry { name: n.into(), uid: None, ms: 0 }),
+            })
+            .unwrap();
+        store.motion(id).unwrap().unwrap()
+    }
+
+    #[test]
+    fn committed_motions_never_wait_for_a_search_and_discarded_takes_stay_out() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let take = store.begin_take("a", None, TakeSource::Live { port: "/dev/null".into() }, None, None).unwrap();
+        let first = motion(&store, take, 0, &"ABCDE".repeat(6), Some("Age Uke"));
+        let cat = Arc::new(Catalog::open(&store, crate::dictionary::DEFAULT_THRESHOLD).unwrap());
+        assert!(cat.index().index.contains(first.id));
+        assert_eq!(cat.dictionary(&store).unwrap().vocabulary().count("age"), 1);
+
+        // A search holds the index: committing from another thread returns at once.
+        let second = motion(&store, take, 10, &"BBBBB".repeat(6), Some("Gedan Barai"));
+        let reading = cat.index();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let (c2, rec) = (cat.clone(), second.clone());
+        std::thread::spawn(move || {
+            c2.committed(std::slice::from_ref(&rec));
+            tx.send(()).unwrap();
+        });
+        rx.recv_timeout(Duration::from_secs(5)).expect("committed waited for the search");
+        assert!(!reading.index.contains(second.id), "applied under a reader");
+        drop(reading);
+        // The next search applies it; the dictionary catches up with the named motion.
+        assert!(cat.index().index.contains(second.id));
+        assert_eq!(cat.dictionary(&store).unwrap().vocabulary().count("gedan"), 1);
+
+        // Discarded: out of the index, subtracted from the dictionary; a record of the take
+        // still on its way is not inserted after.
+        let late = motion(&store, take, 20, &"CCCCC".repeat(6), None);
+        store.discard_take(take).unwrap();
+        assert_eq!(cat.hide_take(&store, take).unwrap(), 2);
+        cat.committed(std::slice::from_ref(&late));
+        assert!(cat.index().index.is_empty());
+        assert!(cat.dictionary(&store).unwrap().vocabulary().is_empty());
+    }
+}

@@ -31,9 +31,8 @@ use serde_json::{Map, Value};
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-/// The most hits one reply holds, and the default.
-pub const MAX_LIMIT: u64 = 1000;
-pub const DEFAULT_LIMIT: u64 = 100;
+/// The most hits one reply holds, and the default: those of `motions`.
+use super::query::{DEFAULT_LIMIT, MAX_LIMIT};
 
 /// The name under which a given key competes with the teacher names in `nearest` mode (a
 /// NUL cannot be part of a name's canonical text, which is made of words).
