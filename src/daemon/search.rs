@@ -18,6 +18,8 @@ use super::catalog::CatalogError;
 use super::control::{dictionary_error, store_error};
 use super::json;
 use super::protocol::{CmdResult, Code, ProtoError, Reply};
+// At most MAX_LIMIT hits a reply, DEFAULT_LIMIT by default: as for `motions`.
+use super::query::{DEFAULT_LIMIT, MAX_LIMIT};
 use super::server::Call;
 use crate::dictionary::Dictionary;
 use crate::fields;
@@ -30,9 +32,6 @@ use crate::store::{MotionId, StoreError};
 use serde_json::{Map, Value};
 use std::collections::BTreeMap;
 use std::time::Instant;
-
-/// The most hits one reply holds, and the default: those of `motions`.
-use super::query::{DEFAULT_LIMIT, MAX_LIMIT};
 
 /// The name under which a given key competes with the teacher names in `nearest` mode (a
 /// NUL cannot be part of a name's canonical text, which is made of words).
