@@ -21,7 +21,7 @@
 use crate::dictionary::{Dictionary, DictionaryError};
 use crate::part::Part;
 use crate::search::{Index, SearchError, Span};
-use crate::store::{MotionId, MotionRecord, Store, TakeId};
+use crate::store::{MotionId, MotionRecord, Store, TakeId, TakeState};
 use std::collections::HashSet;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, RwLock, RwLockReadGuard, RwLockWriteGuard};
@@ -39,7 +39,8 @@ struct Pending {
 /// The index and what it must never hold again.
 pub struct Live {
     pub index: Index,
-    /// Takes discarded or purged while the daemon runs.
+    /// Takes discarded (at start, or since) or purged: a motion of one, named or cut late,
+    /// never enters the index.
     hidden: HashSet<TakeId>,
 }
 
@@ -86,6 +87,13 @@ impl Catalog {
     pub fn open(store: &Store, threshold: f64) -> Result<Catalog, CatalogError> {
         let t = Instant::now();
         let index = Index::from_store(store)?;
+        let hidden: HashSet<TakeId> = store
+            .takes()
+            .map_err(SearchError::from)?
+            .into_iter()
+            .filter(|t| t.state == TakeState::Discarded)
+            .map(|t| t.id)
+            .collect();
         tracing::info!(
             "search index: {} motions, {} ranges shared by all parts, built in {:.3} s",
             index.len(),
@@ -106,7 +114,7 @@ impl Catalog {
             }
         );
         Ok(Catalog {
-            live: RwLock::new(Live { index, hidden: HashSet::new() }),
+            live: RwLock::new(Live { index, hidden }),
             pending: Mutex::new(Vec::new()),
             dict: RwLock::new(dict),
             dict_stale: AtomicBool::new(false),
@@ -273,6 +281,14 @@ mod tests {
         store.discard_take(take).unwrap();
         assert_eq!(cat.hide_take(&store, take).unwrap(), 2);
         cat.committed(std::slice::from_ref(&late));
+        assert!(cat.index().index.is_empty());
+        assert!(cat.dictionary(&store).unwrap().vocabulary().is_empty());
+        // After a restart too: a motion of a take discarded before is named (the store
+        // allows it), and stays out of the index.
+        drop(cat);
+        let cat = Catalog::open(&store, crate::dictionary::DEFAULT_THRESHOLD).unwrap();
+        cat.name_motion(&store, late.id, "Mae Geri", None, 1).unwrap();
+        cat.committed(&[store.motion(late.id).unwrap().unwrap()]);
         assert!(cat.index().index.is_empty());
         assert!(cat.dictionary(&store).unwrap().vocabulary().is_empty());
     }
