@@ -64,6 +64,10 @@ pub struct Options {
     /// Synthetic: perform the same sequence this many times faster.
     #[arg(long, default_value_t = 1.0)]
     pub tempo: f64,
+    /// Stand still this many seconds, in the source's first pose, before each pass (time to
+    /// `calibrate`; the truth's frames then start this many seconds into the pass).
+    #[arg(long, default_value_t = 0.0)]
+    pub still: f64,
     /// Synthetic: write the ground truth as a label file.
     #[arg(long)]
     pub truth: Option<PathBuf>,
@@ -126,6 +130,14 @@ impl Options {
     }
 
     fn feed(&self) -> anyhow::Result<Feed> {
+        Ok(match self.source_feed()? {
+            Feed::Motion(m) if self.still != 0.0 => Feed::Motion(Box::new(source::StillFirst::new(m, self.still)?)),
+            Feed::Replay(_) if self.still != 0.0 => bail!("--still: a replayed byte log has no poses to hold"),
+            f => f,
+        })
+    }
+
+    fn source_feed(&self) -> anyhow::Result<Feed> {
         let src = &self.source;
         if src == "synthetic" {
             let s = source::Synthetic::new(self.actors, self.seed, self.tempo)?;

@@ -66,6 +66,35 @@ impl Source for ClipSource {
     }
 }
 
+/// Another source with the performer standing still for `still` seconds first, in the pose
+/// of the inner source's start: the stretch `calibrate` takes as the reference pose, so
+/// that an operator session can calibrate before the performance begins.
+pub struct StillFirst {
+    inner: Box<dyn Source>,
+    still: f64,
+}
+
+impl StillFirst {
+    pub fn new(inner: Box<dyn Source>, still: f64) -> anyhow::Result<StillFirst> {
+        anyhow::ensure!(still.is_finite() && still >= 0.0, "--still {still}: seconds, a number ≥ 0");
+        Ok(StillFirst { inner, still })
+    }
+}
+
+impl Source for StillFirst {
+    fn sensors(&self) -> usize {
+        self.inner.sensors()
+    }
+
+    fn duration(&self) -> f64 {
+        self.still + self.inner.duration()
+    }
+
+    fn sample(&mut self, t: f64, out: &mut [Pose]) {
+        self.inner.sample((t - self.still).max(0.0), out)
+    }
+}
+
 use buyofu::mocap::SiteRig;
 use buyofu::synthetic::{write_truth, Actor, Performance, JOINT_COUNT};
 use glam::Quat;
@@ -179,6 +208,25 @@ impl Source for Synthetic {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn still_first_holds_the_first_pose_then_plays_the_source() {
+        let inner = || Box::new(Synthetic::new(1, 3, 2.0).unwrap());
+        let mut plain = inner();
+        let mut s = StillFirst::new(inner(), 1.5).unwrap();
+        assert!((s.duration() - (plain.duration() + 1.5)).abs() < 1e-9);
+        let (mut a, mut b) = ([Pose::IDENTITY; 15], [Pose::IDENTITY; 15]);
+        plain.sample(0.0, &mut a);
+        for t in [0.0, 0.7, 1.5] {
+            s.sample(t, &mut b);
+            assert_eq!(a, b, "at {t} s the performer stands in the first pose");
+        }
+        plain.sample(2.0, &mut a);
+        s.sample(3.5, &mut b);
+        assert_eq!(a, b, "after the still stretch the source plays, shifted");
+        assert!(StillFirst::new(inner(), -1.0).is_err());
+        assert!(StillFirst::new(inner(), f64::NAN).is_err());
+    }
 
     #[test]
     fn synthetic_live_sites_equal_the_written_bvh_read_back() {

@@ -6,10 +6,10 @@ use buyofu::import::{self, Importer, Outcome};
 use buyofu::key::KeyParams;
 use buyofu::pipeline::PipelineConfig;
 use buyofu::standardize::StandardModel;
-use buyofu::store::{MotionRecord, Store};
+use buyofu::store::{MotionRecord, Store, StoreError};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(clap::Args)]
@@ -26,28 +26,72 @@ pub struct ImportArgs {
 
 #[derive(clap::Args)]
 pub struct MotionsArgs {
+    /// Database directory (offline); without it, the daemon's query socket answers.
     #[arg(long)]
-    db: PathBuf,
-    /// A JSON array of objects instead of a table.
+    pub db: Option<PathBuf>,
+    /// Only this take's motions.
     #[arg(long)]
-    json: bool,
+    pub take: Option<u64>,
+    /// Only motions of exactly this name.
+    #[arg(long)]
+    pub name: Option<String>,
+    #[arg(long)]
+    pub part: Option<buyofu::part::Part>,
+    /// At most this many.
+    #[arg(long)]
+    pub limit: Option<usize>,
+    /// JSON (offline: one array; from the daemon: one motion object a line).
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(clap::Args)]
 pub struct RekeyArgs {
+    /// Database directory (offline); without it, the daemon re-keys its database.
     #[arg(long)]
-    db: PathBuf,
+    pub db: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
     /// Sample points per element.
     #[arg(long)]
-    n: usize,
+    pub n: usize,
     /// Quantization levels.
     #[arg(long)]
-    m: u8,
+    pub m: u8,
+}
+
+/// `--db` names a database that a running daemon holds: the socket is the way in.
+#[derive(Debug, thiserror::Error)]
+#[error("the database {dir} is held by a running buyofud{pid}: use the daemon's socket (drop --db) or stop it")]
+pub struct DbHeld {
+    dir: String,
+    pid: String,
 }
 
 /// Opens the database for an offline command.
-pub fn open_store(db: &std::path::Path) -> anyhow::Result<Store> {
-    Store::open(db).with_context(|| format!("opening the database {}", db.display()))
+pub fn open_store(db: &Path) -> anyhow::Result<Store> {
+    match Store::open(db) {
+        Err(StoreError::InUse { dir }) => {
+            let pid = lock_holder(&dir.join("db")).map(|p| format!(" (pid {p})")).unwrap_or_default();
+            Err(DbHeld { dir: dir.display().to_string(), pid }.into())
+        }
+        r => r.with_context(|| format!("opening the database {}", db.display())),
+    }
+}
+
+/// The pid holding a lock on `file`, from /proc/locks (Linux; `None` elsewhere or when the
+/// holder is not visible, e.g. in another pid namespace).
+fn lock_holder(file: &Path) -> Option<u32> {
+    use std::os::unix::fs::MetadataExt;
+    let ino = std::fs::metadata(file).ok()?.ino();
+    let locks = std::fs::read_to_string("/proc/locks").ok()?;
+    // "1: FLOCK  ADVISORY  WRITE 4242 fd:01:1234567 0 EOF"
+    locks.lines().find_map(|l| {
+        let f: Vec<&str> = l.split_whitespace().collect();
+        let (pid, dev_ino) = (f.get(4)?, f.get(5)?);
+        let lock_ino: u64 = dev_ino.rsplit(':').next()?.parse().ok()?;
+        (lock_ino == ino).then(|| pid.parse().ok()).flatten()
+    })
 }
 
 /// A progress bar on a terminal, nothing otherwise.
@@ -114,41 +158,29 @@ pub fn import(a: ImportArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn motion_json(m: &MotionRecord) -> serde_json::Value {
-    serde_json::json!({
-        "id": m.id.0, "take": m.take.0, "part": m.part.name(),
-        "frames": [m.start, m.end], "source": m.source, "key": m.key.to_string(), "name": m.name,
-    })
-}
-
-pub fn motions(a: MotionsArgs) -> anyhow::Result<ExitCode> {
-    let store = open_store(&a.db)?;
-    let all: Vec<MotionRecord> = store.all_motions()?.collect::<Result<_, _>>()?;
+/// The offline `motions`: the same objects as the daemon's `MOTIONS`, filtered alike.
+pub fn motions(db: &Path, a: MotionsArgs) -> anyhow::Result<ExitCode> {
+    let store = open_store(db)?;
+    let mut all: Vec<MotionRecord> = store.all_motions()?.collect::<Result<_, _>>()?;
+    all.retain(|m| {
+        a.take.is_none_or(|t| m.take.0 == t)
+            && a.part.is_none_or(|p| m.part == p)
+            && a.name.as_ref().is_none_or(|n| m.name.as_ref() == Some(n))
+    });
+    all.truncate(a.limit.unwrap_or(usize::MAX));
+    let objects: Vec<serde_json::Value> = all.iter().map(buyofu::daemon::json::motion).collect();
     if a.json {
-        println!("{}", serde_json::Value::Array(all.iter().map(motion_json).collect()));
+        println!("{}", serde_json::Value::Array(objects));
         return Ok(ExitCode::SUCCESS);
     }
-    println!("{:>8} {:>6} {:<10} {:>15} {:<9} {:<32} name", "id", "take", "part", "frames", "source", "key");
-    for m in &all {
-        let src = serde_json::to_value(m.source).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
-        println!(
-            "{:>8} {:>6} {:<10} {:>15} {:<9} {:<32} {}",
-            m.id.0,
-            m.take.0,
-            m.part.name(),
-            format!("{}..{}", m.start, m.end),
-            src,
-            m.key.to_string(),
-            m.name.as_deref().unwrap_or("")
-        );
-    }
+    crate::show::motions(&objects);
     eprintln!("{} basic motions", all.len());
     Ok(ExitCode::SUCCESS)
 }
 
-pub fn rekey(a: RekeyArgs) -> anyhow::Result<ExitCode> {
+pub fn rekey(db: &Path, a: RekeyArgs) -> anyhow::Result<ExitCode> {
     let params = KeyParams::new(a.n, a.m)?;
-    let store = open_store(&a.db)?;
+    let store = open_store(db)?;
     let model = StandardModel::default();
     let cfg = pipeline_for(&store, &model)?;
     let ranges = cfg.ranges_or_default(&model);

@@ -13,15 +13,17 @@ use std::process::ExitCode;
 
 #[derive(clap::Args)]
 pub struct DictionaryArgs {
-    /// Database directory.
+    #[command(subcommand)]
+    pub action: Option<DictionaryAction>,
+    /// Database directory (offline); without it, `dictionary rebuild` goes to the daemon.
     #[arg(long)]
-    db: PathBuf,
+    pub db: Option<PathBuf>,
     /// Rebuild the dictionary from every teacher motion (replacing the stored one).
     #[arg(long)]
     rebuild: bool,
     /// A JSON array of objects instead of a table.
     #[arg(long)]
-    json: bool,
+    pub json: bool,
     /// Variance threshold in levels²: an element keeps its mean below it, else '-'.
     #[arg(long, default_value_t = DEFAULT_THRESHOLD)]
     threshold: f64,
@@ -32,17 +34,27 @@ pub struct DictionaryArgs {
 
 #[derive(clap::Args)]
 pub struct WordsArgs {
-    /// Database directory.
+    /// Database directory (offline); without it, the daemon's query socket answers.
     #[arg(long)]
-    db: PathBuf,
-    /// A JSON array of objects instead of a table.
+    pub db: Option<PathBuf>,
+    /// JSON instead of a table.
     #[arg(long)]
-    json: bool,
+    pub json: bool,
+}
+
+#[derive(clap::Subcommand, Clone, Copy)]
+pub enum DictionaryAction {
+    /// Rebuild the dictionary from every teacher motion (in the daemon without --db).
+    Rebuild,
+}
+
+fn db_of(db: &Option<PathBuf>) -> anyhow::Result<&Path> {
+    db.as_deref().context("--db DIR is needed here")
 }
 
 fn open(db: &Path, rebuild: bool, threshold: f64) -> anyhow::Result<(Store, Dictionary, SyncReport)> {
     anyhow::ensure!(threshold.is_finite() && threshold >= 0.0, "--threshold {threshold}: must be a number ≥ 0");
-    let store = Store::open(db).with_context(|| format!("opening the database {}", db.display()))?;
+    let store = crate::offline::open_store(db)?;
     let (dict, report) = if rebuild {
         let d = Dictionary::rebuild(&store, threshold).context("rebuilding the motion-word dictionary")?;
         (d, SyncReport { rebuilt: Some("--rebuild".into()), ..Default::default() })
@@ -70,7 +82,8 @@ fn quiet_broken_pipe(r: anyhow::Result<ExitCode>) -> anyhow::Result<ExitCode> {
 }
 
 fn dictionary_to(a: DictionaryArgs, out: &mut impl Write) -> anyhow::Result<ExitCode> {
-    let (_store, dict, report) = open(&a.db, a.rebuild, a.threshold)?;
+    let rebuild = a.rebuild || matches!(a.action, Some(DictionaryAction::Rebuild));
+    let (_store, dict, report) = open(db_of(&a.db)?, rebuild, a.threshold)?;
     let parts: Vec<Part> = a.part.map_or(Part::ALL.to_vec(), |p| vec![p]);
     let m = dict.params().m;
     if a.json {
@@ -122,7 +135,7 @@ pub fn words(a: WordsArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn words_to(a: WordsArgs, out: &mut impl Write) -> anyhow::Result<ExitCode> {
-    let (_store, dict, _) = open(&a.db, false, DEFAULT_THRESHOLD)?;
+    let (_store, dict, _) = open(db_of(&a.db)?, false, DEFAULT_THRESHOLD)?;
     let v = dict.vocabulary();
     if a.json {
         let rows: Vec<_> = v.iter().map(|(w, c)| serde_json::json!({ "word": w, "count": c })).collect();
@@ -172,7 +185,8 @@ mod tests {
     fn dictionary_table_and_json() {
         let dir = db();
         let args = |json, part| DictionaryArgs {
-            db: dir.path().to_path_buf(),
+            action: None,
+            db: Some(dir.path().to_path_buf()),
             rebuild: false,
             json,
             threshold: DEFAULT_THRESHOLD,
@@ -204,11 +218,11 @@ mod tests {
     fn words_table_and_json() {
         let dir = db();
         let mut out = Vec::new();
-        words_to(WordsArgs { db: dir.path().to_path_buf(), json: false }, &mut out).unwrap();
+        words_to(WordsArgs { db: Some(dir.path().to_path_buf()), json: false }, &mut out).unwrap();
         let text = String::from_utf8(out).unwrap();
         assert!(text.lines().any(|l| l.split_whitespace().collect::<Vec<_>>() == ["chudan", "2"]), "{text}");
         let mut out = Vec::new();
-        words_to(WordsArgs { db: dir.path().to_path_buf(), json: true }, &mut out).unwrap();
+        words_to(WordsArgs { db: Some(dir.path().to_path_buf()), json: true }, &mut out).unwrap();
         let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
         assert_eq!(v.as_array().unwrap().len(), 6);
         assert_eq!(v[0], serde_json::json!({ "word": "chudan", "count": 2 }));
@@ -218,10 +232,17 @@ mod tests {
     fn errors_say_which_database() {
         let dir = tempfile::tempdir().unwrap();
         let store = Store::open(dir.path()).unwrap();
-        let e = words_to(WordsArgs { db: dir.path().to_path_buf(), json: false }, &mut Vec::new()).unwrap_err();
+        let e = words_to(WordsArgs { db: Some(dir.path().to_path_buf()), json: false }, &mut Vec::new()).unwrap_err();
         assert!(format!("{e:#}").contains(&dir.path().display().to_string()), "{e:#}");
         drop(store);
-        let a = DictionaryArgs { db: dir.path().into(), rebuild: false, json: false, threshold: -1.0, part: None };
+        let a = DictionaryArgs {
+            action: None,
+            db: Some(dir.path().into()),
+            rebuild: false,
+            json: false,
+            threshold: -1.0,
+            part: None,
+        };
         assert!(dictionary_to(a, &mut Vec::new()).unwrap_err().to_string().contains("threshold"));
     }
 }
