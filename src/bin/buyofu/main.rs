@@ -4,6 +4,7 @@ mod bench;
 mod bench_search;
 mod boundaries;
 mod client;
+mod demo;
 mod eval;
 mod monitor;
 mod offline;
@@ -50,6 +51,8 @@ struct Cli {
 enum Command {
     /// Check the rig: decode and print frames from a tracker (like gpsd's gpsmon).
     Monitor(monitor::Args),
+    /// The whole method on a simulated rig in under a minute: start here.
+    Demo(demo::Args),
     /// Takes: start, stop, discard, purge (control socket).
     Take(online::TakeArgs),
     /// A boundary now, for one part or all (control socket).
@@ -124,6 +127,7 @@ fn run(command: Command, s: &SocketArgs) -> anyhow::Result<ExitCode> {
     use online::{simple, MotionsQuery, SearchQuery};
     match command {
         Command::Monitor(a) => monitor::run(a),
+        Command::Demo(a) => demo::run(a),
         Command::Take(a) => online::take(a, s),
         Command::Mark(a) => online::mark(a, s),
         Command::Name(a) => online::name(a, s),
