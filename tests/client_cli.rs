@@ -126,10 +126,24 @@ fn an_operator_session_with_the_buyofu_command() {
     let want = format!("the database {db} is held by a running buyofud (pid {}): use the daemon's socket", rig.pid());
     assert!(msg.contains(&want), "{msg}\nwanted: {want}");
 
-    // Stopped, the database is the offline commands' again.
+    // Search over the query socket.
+    let rebuilt = json_lines(&ok(on(&rig, &["dictionary", "rebuild", "--json"])));
+    assert_eq!(rebuilt[0]["class"], "ACK", "{rebuilt:?}");
+    let online = json_lines(&ok(on(&rig, &["search", "yoi > hikite", "--part", "right_arm", "--json"])));
+    assert_eq!(online[0]["class"], "SEARCH", "{online:?}");
+    let words = json_lines(&ok(on(&rig, &["words", "--json"])));
+    assert_eq!(words[0]["class"], "WORDS");
+    assert!(words[0]["words"].as_array().unwrap().iter().any(|w| w["word"] == "hikite"), "{words:?}");
+    let out = on(&rig, &["search", "Gedan > Barai", "--part", "right_arm"]);
+    assert_eq!(out.status.code(), Some(5));
+    assert!(text(&out.stderr).starts_with("buyofu: unknown_word: "), "{}", text(&out.stderr));
+
+    // Stopped, the database is the offline commands' again, and searching it gives what the
+    // daemon gave.
     let s = rig.signal_and_wait(libc::SIGTERM, Duration::from_secs(10));
     assert!(s.success(), "{s}");
     let res = json_lines(&ok(buyofu(&["search", "--db", &db, "yoi > hikite", "--part", "right_arm", "--json"])));
+    assert_eq!(res, online, "offline and online search differ");
     let r = &res[0];
     assert_eq!(r["class"], "SEARCH");
     // Words compare case-insensitively.

@@ -221,6 +221,11 @@ impl Client {
             if v["class"] == "ERROR" {
                 return Err(refused(&v));
             }
+            // The id is this client's own bookkeeping, not part of the answer.
+            let mut v = v;
+            if let Some(m) = v.as_object_mut() {
+                m.shift_remove("id");
+            }
             return Ok(v);
         }
     }

@@ -1,7 +1,8 @@
 //! The offline `buyofu search --db DIR`: the key generated from a name (or a motion's own
 //! key, or a key given) and the motions it retrieves, as the library computes them. Its
 //! result is built as the daemon's `SEARCH` reply (docs/PROTOCOL.md), so that `--json` has
-//! one shape online and offline and one printer ([`crate::show::search`]) serves both.
+//! one shape online and offline and one printer ([`crate::show::search`]) serves both; the
+//! hits are the daemon's own JSON ([`buyofu::daemon::json::hit`], [`buyofu::daemon::json::body_hit`]).
 
 use crate::online::SearchQuery;
 use anyhow::Context;
@@ -123,19 +124,12 @@ pub fn search(store: &Store, q: &SearchQuery) -> anyhow::Result<Value> {
             };
             let truncated = hits.len() > limit;
             let mut rows = Vec::new();
-            for h in hits.into_iter().take(limit) {
-                let mut ms = Map::new();
-                let mut name = Value::Null;
-                for (p, id) in &h.motions {
-                    ms.insert(p.name().into(), json!(id.0));
-                    if name.is_null() {
-                        name = motion(store, *id)?.name.map_or(Value::Null, Value::from);
-                    }
+            for h in hits.iter().take(limit) {
+                let mut names = Vec::with_capacity(h.motions.len());
+                for (_, id) in &h.motions {
+                    names.push(motion(store, *id)?.name);
                 }
-                rows.push(json!({
-                    "take": h.span.take.0, "frames": [h.span.start, h.span.end],
-                    "distance": h.distance, "motions": ms, "name": name,
-                }));
+                rows.push(buyofu::daemon::json::body_hit(h, &names));
             }
             out.insert("hits".into(), Value::Array(rows));
             out.insert("truncated".into(), json!(truncated));
@@ -154,11 +148,7 @@ fn part_hits(
     let truncated = hits.len() > limit;
     let mut rows = Vec::new();
     for (id, distance) in hits.take(limit) {
-        let m = motion(store, id)?;
-        rows.push(json!({
-            "motion": m.id.0, "take": m.take.0, "part": m.part.name(), "frames": [m.start, m.end],
-            "key": m.key.to_string(), "distance": distance, "name": m.name,
-        }));
+        rows.push(buyofu::daemon::json::hit(&motion(store, id)?, distance));
     }
     out.insert("hits".into(), Value::Array(rows));
     out.insert("truncated".into(), json!(truncated));

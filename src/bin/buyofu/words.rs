@@ -21,8 +21,8 @@ pub struct DictionaryArgs {
     /// Rebuild the dictionary from every teacher motion (replacing the stored one).
     #[arg(long)]
     rebuild: bool,
-    /// A JSON array of objects instead of a table.
-    #[arg(long)]
+    /// JSON: an array of entries (--db), the daemon's reply (rebuild).
+    #[arg(long, global = true)]
     pub json: bool,
     /// Variance threshold in levels²: an element keeps its mean below it, else '-'.
     #[arg(long, default_value_t = DEFAULT_THRESHOLD)]
