@@ -31,9 +31,8 @@ use serde_json::{Map, Value};
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-/// The most hits one reply holds, and the default.
-pub const MAX_LIMIT: u64 = 1000;
-pub const DEFAULT_LIMIT: u64 = 100;
+/// The most hits one reply holds, and the default: those of `motions`.
+use super::query::{DEFAULT_LIMIT, MAX_LIMIT};
 
 /// The name under which a given key competes with the teacher names in `nearest` mode (a
 /// NUL cannot be part of a name's canonical text, which is made of words).
@@ -86,7 +85,9 @@ fn catalog_error(e: CatalogError) -> ProtoError {
 fn search_error(cmd: &str, e: SearchError) -> ProtoError {
     let msg = format!("{cmd}: {e}");
     match e {
-        SearchError::NoSharedRanges => ProtoError::new(Code::NoSharedRanges, msg),
+        SearchError::NoSharedRanges => {
+            ProtoError::new(Code::NoSharedRanges, format!("{msg}; search one part with \"part\""))
+        }
         SearchError::BlankPattern { .. } | SearchError::BlankBody => ProtoError::new(Code::BlankKey, msg),
         SearchError::NoMotion(_) => ProtoError::new(Code::NoSuchMotion, msg),
         SearchError::PatternLength { .. }
@@ -261,6 +262,10 @@ pub fn search(c: &Call<'_>) -> CmdResult {
             part_reply(c, head(Some(canon), None), part, mode, &pattern, &hits, limit)
         }
         Target::Body => {
+            // Before the words: without shared ranges no name could find anything.
+            if c.ctx.catalog.index().index.shared_ranges() == 0 {
+                return Err(search_error("search", SearchError::NoSharedRanges));
+            }
             let mut query = Vec::new();
             let mut why = Vec::new();
             for p in Part::ALL {
