@@ -98,6 +98,25 @@ pub struct Prepared {
     body_truth: BTreeMap<String, usize>,
     /// The database's names as written in its label file, by canonical name.
     shown: BTreeMap<String, String>,
+    /// Teacher motions' keys as patterns with their canonical names, per part (for `knn`).
+    teacher_keys: [Vec<(String, Pattern)>; 5],
+    /// Teacher ranges all five parts share, each with its name and every part's key (for body
+    /// `knn`).
+    teacher_bodies: Vec<(String, Vec<(Part, Pattern)>)>,
+}
+
+/// Table 1 as a confusion matrix: how often a database item of each true name (row) was
+/// retrieved by the search for each name (column), and how many were retrieved by none.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct Confusion {
+    pub mode: String,
+    pub part: String,
+    /// Canonical names, rows and columns alike, alphabetical.
+    pub names: Vec<String>,
+    /// `counts[true][searched]`.
+    pub counts: Vec<Vec<usize>>,
+    /// Per true name: items no search retrieved.
+    pub missed: Vec<usize>,
 }
 
 /// Imports teacher and database label files into a temporary database.
@@ -155,7 +174,31 @@ pub fn prepare(
         shown.entry(canon(&r.name)).or_insert_with(|| r.name.clone());
     }
     let index = Index::build(params, db.iter().copied())?;
-    Ok(Prepared { _dir: dir, dict, index, truth, per_part, body_truth, shown })
+    let mut teacher_keys: [Vec<(String, Pattern)>; 5] = Default::default();
+    let mut by_range: BTreeMap<(u64, u64, u64), Vec<&MotionRecord>> = BTreeMap::new();
+    for m in all.iter().filter(|m| m.name.is_some()) {
+        let name = canon(m.name.as_deref().expect("a teacher motion"));
+        teacher_keys[m.part.index()].push((name, Pattern::of_key(&m.key)));
+        by_range.entry((m.take.0, m.start, m.end)).or_default().push(m);
+    }
+    let teacher_bodies = by_range
+        .into_values()
+        .filter(|ms| Part::ALL.iter().all(|p| ms.iter().any(|m| m.part == *p)))
+        .filter_map(|ms| {
+            let name = canon(ms[0].name.as_deref()?);
+            ms.iter().all(|m| m.name.as_deref().map(canon).as_deref() == Some(name.as_str())).then(|| {
+                let pats = Part::ALL
+                    .iter()
+                    .map(|&p| {
+                        let m = ms.iter().filter(|m| m.part == p).min_by_key(|m| m.id).expect("every part");
+                        (p, Pattern::of_key(&m.key))
+                    })
+                    .collect();
+                (name, pats)
+            })
+        })
+        .collect();
+    Ok(Prepared { _dir: dir, dict, index, truth, per_part, body_truth, shown, teacher_keys, teacher_bodies })
 }
 
 impl Prepared {
@@ -175,12 +218,7 @@ impl Prepared {
         let mut p_at_r = Vec::new();
         let all_names = self.all_name_patterns(target);
         for (canon, shown) in &self.shown {
-            let appearances = match target {
-                Target::Part(p) => {
-                    self.per_part[p.index()].iter().filter(|id| self.truth.get(id) == Some(canon)).count()
-                }
-                Target::Body => self.body_truth.get(canon).copied().unwrap_or(0),
-            };
+            let appearances = self.appearances(target, canon);
             if appearances == 0 {
                 continue;
             }
@@ -214,6 +252,41 @@ impl Prepared {
             map: mean(&ap),
             rows,
         })
+    }
+
+    /// Which names the searches of `mode` retrieve for the database items of each name.
+    pub fn confusion(&self, target: Target, mode: Mode) -> Result<Confusion, EvalError> {
+        let names: Vec<String> = self.shown.keys().cloned().collect();
+        let all_names = self.all_name_patterns(target);
+        let mut counts = vec![vec![0; names.len()]; names.len()];
+        let mut hit: std::collections::HashSet<MotionId> = std::collections::HashSet::new();
+        let row = |n: &str| names.iter().position(|x| x == n);
+        for (col, canon) in names.iter().enumerate() {
+            let appearances = self.appearances(target, canon);
+            for id in self.retrieve(target, canon, mode, &all_names, appearances.max(1))? {
+                if let Some(r) = self.truth.get(&id).and_then(|t| row(t)) {
+                    counts[r][col] += 1;
+                }
+                hit.insert(id);
+            }
+        }
+        let missed = names
+            .iter()
+            .map(|n| {
+                let found = hit.iter().filter(|id| self.truth.get(id) == Some(n)).count();
+                self.appearances(target, n).saturating_sub(found)
+            })
+            .collect();
+        Ok(Confusion { mode: mode.to_string(), part: target.to_string(), names, counts, missed })
+    }
+
+    fn appearances(&self, target: Target, canon: &str) -> usize {
+        match target {
+            Target::Part(p) => {
+                self.per_part[p.index()].iter().filter(|id| self.truth.get(id).is_some_and(|t| t == canon)).count()
+            }
+            Target::Body => self.body_truth.get(canon).copied().unwrap_or(0),
+        }
     }
 
     /// Generated patterns of every teacher name, per part (for `nearest` and body queries).
@@ -254,6 +327,27 @@ impl Prepared {
         all_names: &[(String, Vec<(Part, Pattern)>)],
         appearances: usize,
     ) -> Result<Vec<MotionId>, EvalError> {
+        match (target, mode) {
+            (Target::Part(p), Mode::Knn(k)) => {
+                let teachers = &self.teacher_keys[p.index()];
+                if !teachers.iter().any(|(n, _)| n == canon) {
+                    return Ok(Vec::new());
+                }
+                return Ok(self.index.search_knn(p, canon, teachers, k)?.into_iter().map(|h| h.id).collect());
+            }
+            (Target::Body, Mode::Knn(k)) => {
+                if !self.teacher_bodies.iter().any(|(n, _)| n == canon) {
+                    return Ok(Vec::new());
+                }
+                return Ok(self
+                    .index
+                    .search_body_knn(canon, &self.teacher_bodies, k)?
+                    .into_iter()
+                    .map(|h| h.motions[0].1)
+                    .collect());
+            }
+            _ => {}
+        }
         let query = self.patterns_of(target, canon);
         if query.is_empty() {
             return Ok(Vec::new());

@@ -124,6 +124,7 @@ impl Index {
                 hits
             }
             Mode::Nearest { .. } => return Err(SearchError::NearestNeedsNames(mode)),
+            Mode::Knn(_) => return Err(SearchError::KnnNeedsTeachers(mode)),
         };
         sort(&mut hits);
         Ok(hits)
@@ -167,6 +168,56 @@ impl Index {
             }
             if let Some(mut h) = self.range_hit(span, e, &own, None) {
                 h.distance = dx as f32;
+                hits.push(h);
+            }
+        }
+        sort(&mut hits);
+        Ok(hits)
+    }
+
+    /// The ranges retrieved for `name` under [`Mode::Knn`]`(k)` with whole-body teacher motions
+    /// (one `(name, patterns per part)` per teacher range, usually its keys as patterns): a
+    /// range is retrieved when its `k` nearest teachers (ties at the k-th included) vote most
+    /// for `name`. A teacher's distance to a range is the mean over the teacher's parts that are
+    /// not all `-` of each part's mean distance, as in [`Index::search_body_nearest`]; a teacher
+    /// all of whose patterns are `-` does not vote. Sorted by the distance to `name`'s nearest
+    /// teacher, then range.
+    pub fn search_body_knn(
+        &self,
+        name: &str,
+        teachers: &[(String, Vec<(Part, Pattern)>)],
+        k: usize,
+    ) -> Result<Vec<BodyHit>, SearchError> {
+        if k == 0 {
+            return Err(SearchError::BadKnn);
+        }
+        let (names, idx) = super::knn::name_indices(teachers);
+        let own = names.iter().position(|n| *n == name).ok_or_else(|| SearchError::UnknownName(name.into()))?;
+        let mut voters = Vec::with_capacity(teachers.len());
+        for ((_, q), &i) in teachers.iter().zip(&idx) {
+            match self.taking(q) {
+                Ok(t) => voters.push((i, t)),
+                Err(SearchError::BlankBody) => {}
+                Err(e) => return Err(e),
+            }
+        }
+        let own_taking = match voters.iter().find(|(i, _)| *i == own) {
+            Some((_, t)) => t,
+            None => return Ok(Vec::new()),
+        };
+        let mut hits = Vec::new();
+        for (&span, e) in self.shared.complete_ranges() {
+            let d: Vec<(usize, f64, f64)> = voters
+                .iter()
+                .map(|(i, t)| {
+                    let sum: f64 = t.iter().map(|t| self.best(t, &e[t.part.index()], None).map_or(0.0, |b| b.0)).sum();
+                    (*i, sum, t.len() as f64)
+                })
+                .collect();
+            let cmp = |a: &(usize, f64, f64), b: &(usize, f64, f64)| (a.1 / a.2).total_cmp(&(b.1 / b.2));
+            let Some(dx) = super::knn::vote(d, names.len(), own, k, cmp) else { continue };
+            if let Some(mut h) = self.range_hit(span, e, own_taking, None) {
+                h.distance = dx;
                 hits.push(h);
             }
         }

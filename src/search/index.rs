@@ -612,7 +612,48 @@ impl Index {
             Mode::Within(k) => pi.hits(&c, &pi.scored(&c, &pi.within_set(&c, k))),
             Mode::Ranked(k) => pi.hits(&c, &pi.ranked(&c, k)),
             Mode::Nearest { .. } => return Err(SearchError::NearestNeedsNames(mode)),
+            Mode::Knn(_) => return Err(SearchError::KnnNeedsTeachers(mode)),
         })
+    }
+
+    /// The motions of `part` retrieved for `name` under [`Mode::Knn`]`(k)`: those whose `k`
+    /// nearest teacher motions (every teacher tied with the k-th included) vote most for `name`
+    /// (ties retrieve for each tied name). `teachers` are the teacher motions' keys as patterns
+    /// (usually [`Pattern::of_key`]), each with its name; all-`-` ones do not vote. Sorted by the
+    /// distance to `name`'s nearest teacher motion, then id. Every stored key is compared with
+    /// every teacher (the vote needs them all), so this scans the part.
+    pub fn search_knn(
+        &self,
+        part: Part,
+        name: &str,
+        teachers: &[(String, Pattern)],
+        k: usize,
+    ) -> Result<Vec<Hit>, SearchError> {
+        if k == 0 {
+            return Err(SearchError::BadKnn);
+        }
+        let pi = &self.parts[part.index()];
+        let (names, idx) = super::knn::name_indices(teachers);
+        let own = names.iter().position(|n| *n == name).ok_or_else(|| SearchError::UnknownName(name.into()))?;
+        let mut compiled = Vec::with_capacity(teachers.len());
+        for ((_, p), &i) in teachers.iter().zip(&idx) {
+            if p.is_blank() {
+                continue;
+            }
+            match pi.compile(part, p, self.params)? {
+                Some(c) => compiled.push((i, c)),
+                None => return Ok(Vec::new()),
+            }
+        }
+        let voters = super::knn::Voters::new(compiled, names.len(), own, k);
+        let mut hits = Vec::new();
+        pi.each_key(pi.alive.iter(), |slot, key| {
+            if let Some(distance) = voters.retrieves(key) {
+                hits.push(Hit { id: pi.ids[slot as usize], distance });
+            }
+        });
+        hits.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance).then(a.id.cmp(&b.id)));
+        Ok(hits)
     }
 
     /// The motions of `part` retrieved for `name` under [`Mode::Nearest`]: those to which no
@@ -651,6 +692,7 @@ impl Index {
         let mut hits = match mode {
             Mode::Ranked(k) => self.search(part, &pattern, Mode::Ranked(k.saturating_add(1)))?,
             Mode::Nearest { .. } => return Err(SearchError::NearestNeedsNames(mode)),
+            Mode::Knn(_) => return Err(SearchError::KnnNeedsTeachers(mode)),
             _ => self.search(part, &pattern, mode)?,
         };
         hits.retain(|h| h.id != id);

@@ -5,6 +5,7 @@
 //!   distance tables.
 //! - [`index`]: the inverted index, [`Index`]: per part, element × letter → roaring bitmap of
 //!   motions; answers every mode exactly as a linear scan would.
+//! - [`knn`]: `knn:K`, the vote of the teacher motions nearest to a stored key.
 //! - [`body`]: whole-body search over the time ranges that all five parts share.
 //! - [`scan`]: the linear scan, [`Scan`], the baseline of `buyofu bench search` and the
 //!   reference of the tests.
@@ -16,6 +17,7 @@
 pub mod body;
 pub mod distance;
 pub mod index;
+pub mod knn;
 pub mod mode;
 pub mod scan;
 
@@ -56,6 +58,10 @@ pub enum SearchError {
     UnknownPart(#[from] UnknownPart),
     #[error("mode {0} compares a name with every other name: call the search with the names' patterns")]
     NearestNeedsNames(Mode),
+    #[error("mode {0} votes with the teacher motions: call the search with the teachers' keys")]
+    KnnNeedsTeachers(Mode),
+    #[error("knn needs K ≥ 1 teacher motions to vote")]
+    BadKnn,
     #[error("name '{0}' is not among the names given")]
     UnknownName(String),
     #[error("reject threshold {0} is not a distance ≥ 0")]

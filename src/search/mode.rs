@@ -20,10 +20,15 @@ pub enum Mode {
     /// mean distance is at most `reject`. Text `nearest` (no rejection: `reject` = ∞) or
     /// `nearest:R`.
     Nearest { reject: f32 },
+    /// A motion is retrieved for name X when X has the most votes among the `k` teacher motions
+    /// nearest to it (every teacher tied with the k-th votes too; a tie in votes retrieves for
+    /// each tied name). Needs the teacher motions: see [`super::knn`]. Text `knn` (k = 1) or
+    /// `knn:K` (K ≥ 1).
+    Knn(usize),
 }
 
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
-#[error("search mode '{text}': {msg} (modes: exact, within:K, ranked:K, nearest, nearest:R)")]
+#[error("search mode '{text}': {msg} (modes: exact, within:K, ranked:K, nearest, nearest:R, knn, knn:K)")]
 pub struct ModeError {
     pub text: String,
     pub msg: String,
@@ -37,6 +42,8 @@ impl fmt::Display for Mode {
             Mode::Ranked(k) => write!(f, "ranked:{k}"),
             Mode::Nearest { reject } if reject.is_infinite() => f.write_str("nearest"),
             Mode::Nearest { reject } => write!(f, "nearest:{reject}"),
+            Mode::Knn(1) => f.write_str("knn"),
+            Mode::Knn(k) => write!(f, "knn:{k}"),
         }
     }
 }
@@ -65,6 +72,12 @@ impl FromStr for Mode {
                 Ok(r) if r >= 0.0 => Ok(Mode::Nearest { reject: r }),
                 _ => Err(err("R must be a distance in levels, ≥ 0")),
             },
+            ("knn", None) => Ok(Mode::Knn(1)),
+            ("knn", Some(a)) => match a.parse::<usize>() {
+                Ok(0) => Err(err("knn:K needs K ≥ 1")),
+                Ok(k) => Ok(Mode::Knn(k)),
+                Err(_) => Err(err("K must be a whole number of teacher motions")),
+            },
             ("exact", Some(_)) => Err(err("exact takes no argument")),
             ("within" | "ranked", None) => Err(err("needs a number after ':'")),
             _ => Err(err("unknown mode")),
@@ -86,23 +99,41 @@ mod tests {
             Mode::Nearest { reject: f32::INFINITY },
             Mode::Nearest { reject: 1.5 },
             Mode::Nearest { reject: 0.0 },
+            Mode::Knn(1),
+            Mode::Knn(5),
         ] {
             assert_eq!(m.to_string().parse::<Mode>().unwrap(), m, "{m}");
         }
         assert_eq!("nearest".parse::<Mode>().unwrap().to_string(), "nearest");
         assert_eq!("within:1".parse::<Mode>().unwrap(), Mode::Within(1));
         assert_eq!("nearest:0.8".parse::<Mode>().unwrap(), Mode::Nearest { reject: 0.8 });
+        assert_eq!("knn".parse::<Mode>().unwrap(), Mode::Knn(1));
+        assert_eq!("knn:1".parse::<Mode>().unwrap().to_string(), "knn");
+        assert_eq!("knn:3".parse::<Mode>().unwrap(), Mode::Knn(3));
     }
 
     #[test]
     fn bad_text_is_refused_clearly() {
-        for bad in
-            ["", "Exact", "exact:1", "within", "within:", "within:-1", "within:x", "ranked:0", "ranked", "nearest:-1"]
-        {
+        for bad in [
+            "",
+            "Exact",
+            "exact:1",
+            "within",
+            "within:",
+            "within:-1",
+            "within:x",
+            "ranked:0",
+            "ranked",
+            "nearest:-1",
+            "knn:0",
+            "knn:x",
+            "knn:-2",
+        ] {
             let e = bad.parse::<Mode>().unwrap_err();
             assert!(e.to_string().contains("modes: exact"), "{bad}: {e}");
         }
         assert!("ranked:0".parse::<Mode>().unwrap_err().msg.contains("K ≥ 1"));
         assert!("nearest:NaN".parse::<Mode>().is_err());
+        assert!("knn:0".parse::<Mode>().unwrap_err().msg.contains("K ≥ 1"));
     }
 }

@@ -4,6 +4,7 @@
 //! gets) and a reference for the tests. Same answers as [`Index`](super::Index), same order.
 
 use super::distance::{accepts, nearer, Compiled};
+use super::knn::{name_indices, Voters};
 use super::{Hit, Mode, SearchError};
 use crate::key::KeyParams;
 use crate::part::Part;
@@ -92,6 +93,7 @@ impl Scan {
                 heap.into_vec()
             }
             Mode::Nearest { .. } => return Err(SearchError::NearestNeedsNames(mode)),
+            Mode::Knn(_) => return Err(SearchError::KnnNeedsTeachers(mode)),
         };
         v.sort_unstable();
         Ok(v.into_iter().map(|(s, id)| Hit { id, distance: c.mean(s) }).collect())
@@ -124,5 +126,47 @@ impl Scan {
             .collect();
         v.sort_unstable();
         Ok(v.into_iter().map(|(s, id)| Hit { id, distance: c.mean(s) }).collect())
+    }
+
+    /// As [`Index::search_knn`](super::Index::search_knn).
+    pub fn search_knn(
+        &self,
+        part: Part,
+        name: &str,
+        teachers: &[(String, Pattern)],
+        k: usize,
+    ) -> Result<Vec<Hit>, SearchError> {
+        let Some(voters) = self.voters(part, name, teachers, k)? else { return Ok(Vec::new()) };
+        let mut v: Vec<Hit> = self.parts[part.index()]
+            .keys()
+            .filter_map(|(id, key)| voters.retrieves(key).map(|distance| Hit { id, distance }))
+            .collect();
+        v.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance).then(a.id.cmp(&b.id)));
+        Ok(v)
+    }
+
+    fn voters(
+        &self,
+        part: Part,
+        name: &str,
+        teachers: &[(String, Pattern)],
+        k: usize,
+    ) -> Result<Option<Voters>, SearchError> {
+        if k == 0 {
+            return Err(SearchError::BadKnn);
+        }
+        let (names, idx) = name_indices(teachers);
+        let own = names.iter().position(|n| *n == name).ok_or_else(|| SearchError::UnknownName(name.into()))?;
+        let mut compiled = Vec::with_capacity(teachers.len());
+        for ((_, p), &i) in teachers.iter().zip(&idx) {
+            if p.is_blank() {
+                continue;
+            }
+            match self.compile(part, p)? {
+                Some(c) => compiled.push((i, c)),
+                None => return Ok(None),
+            }
+        }
+        Ok(Some(Voters::new(compiled, names.len(), own, k)))
     }
 }
