@@ -1,35 +1,77 @@
 #!/usr/bin/env bash
-# The retrieval evaluation on ../shared/data (issue 4): the 360 Shorin-ryu clips, dictionary
-# from two sessions, the third searched, all three rotations; Table 1 per mode and part, and
-# the mean over rotations. Usage: eval/run.sh [MODE...] (default: exact within:1 within:2 ranked nearest)
+# The retrieval evaluation (issue 4), every table from one command:
+# - Shorin-ryu (../shared/data, or $BUYOFU_DATA): the 360 clips, dictionary from two sessions, the
+#   third searched, all three rotations;
+# - synthetic (eval/synthetic.sh): the simulator's kata by 3 actors, teacher two actors, the third
+#   searched, all three rotations; per part only (its truth has no whole-body rows).
+# Each under the paper's key (n = m = 5, one site a part) and under the key chosen on teacher data
+# (`buyofu eval`'s defaults: n = 8, m = 9, both feet, hand and forearm; README, Retrieval
+# evaluation). Printed: per mode and part the mean recall, precision (and for ranked P@R, mAP)
+# over the rotations, and each rotation's recall/precision.
+# Usage: eval/run.sh [MODE...] (default: exact within:1 within:2 ranked nearest knn knn:3)
 set -euo pipefail
 cd "$(dirname "$0")"
-bin=../target/release/buyofu
-[ -x "$bin" ] || (cd .. && cargo build --release -p buyofu)
-[ -d ../../shared/data ] || { echo "skipping: ../shared/data not found"; exit 0; }
+root=$(cd .. && pwd)
+bin=$root/target/release/buyofu
+[ -x "$bin" ] || (cd .. && cargo build --release -q -p buyofu)
 modes=("$@")
-[ ${#modes[@]} -gt 0 ] || modes=(exact within:1 within:2 ranked nearest)
-parts=(body head right_arm left_arm trunk legs)
-rotations=("1 2 3" "1 3 2" "2 3 1")
-for mode in "${modes[@]}"; do
-  arg=$mode
-  for part in "${parts[@]}"; do
-    tmp=$(mktemp)
-    for rot in "${rotations[@]}"; do
-      set -- $rot
-      "$bin" eval --teacher "shorinryu-session$1.tsv" --teacher "shorinryu-session$2.tsv" \
-        --database "shorinryu-session$3.tsv" --mode "$arg" --part "$part" --json >> "$tmp"
-    done
-    python3 - "$mode" "$part" "$tmp" <<'PY'
-import json, sys
-mode, part, path = sys.argv[1:]
-rs = [json.loads(l) for l in open(path)]
-mean = lambda k: sum(r[k] for r in rs) / len(rs) if all(r[k] is not None for r in rs) else None
-fmt = lambda v: "  -  " if v is None else f"{v:.3f}"
-per = " ".join(f"{fmt(r['recall'])}/{fmt(r['precision'])}" for r in rs)
-print(f"{mode:<10} {part:<10} recall {fmt(mean('recall'))} precision {fmt(mean('precision'))} "
-      f"P@R {fmt(mean('p_at_r'))} mAP {fmt(mean('map'))}   per rotation (db 3, 2, 1): {per}")
-PY
-    rm -f "$tmp"
+[ ${#modes[@]} -gt 0 ] || modes=(exact within:1 within:2 ranked nearest knn knn:3)
+modelist=$(IFS=,; echo "${modes[*]}")
+paper=(--n 5 --m 5 --legs right_foot --right-arm right_hand --left-arm left_hand)
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+
+# table TITLE PARTS LABEL_PREFIX LABEL_SUFFIX KEY_ARGS...: three rotations (teacher 1 2 / db 3,
+# 1 3 / 2, 2 3 / 1) of label files PREFIX<k>SUFFIX.
+table() {
+  local title=$1 parts=$2 pre=$3 suf=$4
+  shift 4
+  : > "$tmp/out"
+  for rot in "1 2 3" "1 3 2" "2 3 1"; do
+    set -- $rot "$@"
+    local a=$1 b=$2 c=$3
+    shift 3
+    "$bin" eval --teacher "$pre$a$suf" --teacher "$pre$b$suf" --database "$pre$c$suf" \
+      --mode "$modelist" --part "$parts" --json "$@" | sed "s/^/$c\t/" >> "$tmp/out"
   done
-done
+  echo "== $title"
+  python3 - "$tmp/out" <<'PY'
+import json, sys
+by = {}
+for line in open(sys.argv[1]):
+    rot, js = line.split("\t", 1)
+    r = json.loads(js)
+    mode = "ranked" if r["mode"] == "ranked:0" else r["mode"]
+    by.setdefault((mode, r["part"]), []).append((rot, r))
+fmt = lambda v: "  -  " if v is None else f"{v:.3f}"
+def mean(rs, k):
+    return None if any(r[k] is None for _, r in rs) else sum(r[k] for _, r in rs) / len(rs)
+print(f"{'mode':<9} {'part':<10} {'recall':>6} {'prec.':>6} {'P@R':>6} {'mAP':>6}   per rotation recall/precision (database 3, 2, 1)")
+for (mode, part), rs in by.items():
+    per = " ".join(f"{fmt(r['recall'])}/{fmt(r['precision'])}" for _, r in rs)
+    print(f"{mode:<9} {part:<10} {fmt(mean(rs, 'recall')):>6} {fmt(mean(rs, 'precision')):>6} "
+          f"{fmt(mean(rs, 'p_at_r')):>6} {fmt(mean(rs, 'map')):>6}   {per}")
+PY
+}
+
+data=${BUYOFU_DATA:-$root/../shared/data}
+if [ -d "$data" ]; then
+  data=$(cd "$data" && pwd)
+  # The label files name clips as ../../shared/data/…: point them at $data.
+  for s in 1 2 3; do
+    sed "s#^\.\./\.\./shared/data#$data#" "shorinryu-session$s.tsv" > "$tmp/shorin$s.tsv"
+  done
+  parts=body,head,right_arm,left_arm,trunk,legs
+  table "Shorin-ryu, paper key (n=5 m=5, right foot, hands)" $parts "$tmp/shorin" .tsv "${paper[@]}"
+  table "Shorin-ryu, chosen key (n=8 m=9, both feet, hand+forearm)" $parts "$tmp/shorin" .tsv
+else
+  echo "skipping Shorin-ryu: $data not found (set BUYOFU_DATA to the shared data directory)"
+fi
+
+syn=$root/$("$root/eval/synthetic.sh" | tail -1)
+parts=head,right_arm,left_arm,trunk,legs
+echo "synthetic: no body tables (the simulator's truth has per-part rows only, no ranges all parts share)"
+# Actors are files a0..a2; rotations name them 1..3.
+for k in 1 2 3; do cp "$syn/a$((k - 1)).tsv" "$syn/actor$k.tsv"; done
+table "synthetic kata, paper key (n=5 m=5, right foot, hands)" $parts "$syn/actor" .tsv "${paper[@]}"
+table "synthetic kata, chosen key (n=8 m=9, both feet, hand+forearm)" $parts "$syn/actor" .tsv
