@@ -277,6 +277,52 @@ fn by_example_excludes_the_example_itself() {
     assert!(matches!(ix.by_example(MotionId(99), Mode::Exact), Err(SearchError::NoMotion(MotionId(99)))));
 }
 
+#[test]
+fn knn_votes_with_the_nearest_teacher_motions() {
+    let ix = one_part_index();
+    let b = BASE.as_bytes().to_vec();
+    let teachers = vec![
+        ("still".to_string(), pat(BASE)),
+        ("still".to_string(), pat(&key_str(&with(b.clone(), 0, b'D')))),
+        ("low".to_string(), pat(&key_str(&with(b.clone(), 0, b'A')))),
+        ("turn".to_string(), pat(&key_str(&with(b.clone(), 15, b'D')))),
+        ("nothing".to_string(), pat(&"-".repeat(30))),
+    ];
+    let got = |n: &str, k: usize| ids(&ix.search_knn(Part::RightArm, n, &teachers, k).unwrap());
+    // k = 1. 1, 2: a "still" teacher at 0. 3 (X=A): "low" at 0. 4 (Rx=E): "still" and "turn" both
+    // 1 away, a tie: both. 5 (Rx=C): "turn" 1 away, "still" 2.
+    assert_eq!(got("still", 1), vec![1, 2, 4]);
+    assert_eq!(got("low", 1), vec![3]);
+    assert_eq!(got("turn", 1), vec![4, 5]);
+    // k = 3: the two "still" teachers are among the three nearest of every motion (teachers tied
+    // with the third vote too), so "still" wins everywhere; sorted by the nearest "still" teacher.
+    assert_eq!(got("still", 3), vec![1, 2, 4, 3, 5]);
+    assert!(got("low", 3).is_empty());
+    // An all-'-' teacher does not vote; its name is known but never wins.
+    assert!(got("nothing", 1).is_empty());
+    let hits = ix.search_knn(Part::RightArm, "turn", &teachers, 1).unwrap();
+    assert_eq!(hits[0].distance, 1.0 / 30.0);
+    // The scan agrees.
+    let mut scan = Scan::new(P);
+    for (id, key) in [(1, BASE.to_string()), (3, key_str(&with(b, 0, b'A')))] {
+        scan.push(MotionId(id), Part::RightArm, Key::parse(&key, P).unwrap().levels()).unwrap();
+    }
+    assert_eq!(ids(&scan.search_knn(Part::RightArm, "still", &teachers, 1).unwrap()), vec![1]);
+    assert_eq!(ids(&scan.search_knn(Part::RightArm, "low", &teachers, 1).unwrap()), vec![3]);
+    // Errors.
+    assert!(matches!(
+        ix.search_knn(Part::RightArm, "nobody", &teachers, 1),
+        Err(SearchError::UnknownName(n)) if n == "nobody"
+    ));
+    assert!(matches!(ix.search_knn(Part::RightArm, "still", &teachers, 0), Err(SearchError::BadKnn)));
+    assert!(matches!(scan.search_knn(Part::RightArm, "still", &teachers, 0), Err(SearchError::BadKnn)));
+    assert!(matches!(ix.search(Part::RightArm, &pat(BASE), Mode::Knn(1)), Err(SearchError::KnnNeedsTeachers(_))));
+    assert!(matches!(scan.search(Part::RightArm, &pat(BASE), Mode::Knn(1)), Err(SearchError::KnnNeedsTeachers(_))));
+    assert!(matches!(ix.by_example(MotionId(1), Mode::Knn(1)), Err(SearchError::KnnNeedsTeachers(_))));
+    let short = vec![("still".to_string(), Pattern::new(vec![Some(0); 60]))];
+    assert!(matches!(ix.search_knn(Part::RightArm, "still", &short, 1), Err(SearchError::PatternLength { .. })));
+}
+
 /// Two clips of take 1 cut for the whole body (frames 0..30, 30..60), plus per-part motions of
 /// take 2 whose ranges differ (detected boundaries).
 fn body_index() -> Index {
@@ -335,6 +381,23 @@ fn body_search_over_shared_ranges() {
     assert_eq!(starts(&ix.search_body_nearest("still", &names, f32::INFINITY).unwrap()), vec![(1, 0)]);
     assert_eq!(starts(&ix.search_body_nearest("step", &names, f32::INFINITY).unwrap()), vec![(1, 30)]);
     assert!(matches!(ix.search_body_nearest("nothing", &names, 1.0), Err(SearchError::BlankBody)));
+    // knn among whole-body teacher motions: the still range votes "still", the step range "step".
+    let all = |legs: &str| Part::ALL.iter().map(|&p| (p, pat(if p == Part::Legs { legs } else { BASE }))).collect();
+    let teachers: Vec<(String, Vec<(Part, Pattern)>)> = vec![
+        ("still".to_string(), all(BASE)),
+        ("step".to_string(), all(&legs_d)),
+        ("nothing".to_string(), vec![(Part::Legs, blank.clone())]),
+    ];
+    let still = ix.search_body_knn("still", &teachers, 1).unwrap();
+    assert_eq!(starts(&still), vec![(1, 0)]);
+    assert_eq!(still[0].distance, 0.0);
+    assert_eq!(starts(&ix.search_body_knn("step", &teachers, 1).unwrap()), vec![(1, 30)]);
+    // k = 2 counts both teachers: one vote each, a tie retrieves every range for both names.
+    assert_eq!(starts(&ix.search_body_knn("step", &teachers, 2).unwrap()), vec![(1, 30), (1, 0)]);
+    assert!(ix.search_body_knn("nothing", &teachers, 1).unwrap().is_empty());
+    assert!(matches!(ix.search_body_knn("nobody", &teachers, 1), Err(SearchError::UnknownName(_))));
+    assert!(matches!(ix.search_body_knn("still", &teachers, 0), Err(SearchError::BadKnn)));
+    assert!(matches!(ix.search_body(&q(BASE), Mode::Knn(1)), Err(SearchError::KnnNeedsTeachers(_))));
     // Errors.
     assert!(matches!(ix.search_body(&[(Part::Legs, blank.clone())], Mode::Exact), Err(SearchError::BlankBody)));
     assert!(matches!(
@@ -456,7 +519,7 @@ fn naive_search(live: &BTreeMap<MotionId, Motion>, part: Part, p: &Pattern, mode
             h.truncate(k);
             h
         }
-        Mode::Nearest { .. } => unreachable!(),
+        Mode::Nearest { .. } | Mode::Knn(_) => unreachable!(),
     }
 }
 
@@ -545,6 +608,47 @@ struct Case {
     patterns: Vec<(Part, Vec<Pattern>)>,
     modes: Vec<Mode>,
     reject: f32,
+}
+
+/// The reference of `knn:K`: every teacher's mean distance, the K nearest with ties at the K-th,
+/// the names with most votes; sorted by the nearest own teacher's mean, then id.
+fn naive_knn(
+    live: &BTreeMap<MotionId, Motion>,
+    part: Part,
+    name: &str,
+    teachers: &[(String, Pattern)],
+    k: usize,
+    params: KeyParams,
+) -> Vec<Hit> {
+    let mut hits = Vec::new();
+    for (&id, mo) in live.iter().filter(|(_, mo)| mo.part == part) {
+        let mut d: Vec<(&str, u32, usize)> = teachers
+            .iter()
+            .filter(|(_, p)| !p.is_blank())
+            .map(|(n, p)| {
+                let (s, c) = naive_sum(p, &mo.key, params);
+                (n.as_str(), s, c)
+            })
+            .collect();
+        if d.is_empty() {
+            continue;
+        }
+        let cmp =
+            |a: &(&str, u32, usize), b: &(&str, u32, usize)| (a.1 as u64 * b.2 as u64).cmp(&(b.1 as u64 * a.2 as u64));
+        d.sort_by(cmp);
+        let kth = d[k.min(d.len()) - 1];
+        let mut votes: BTreeMap<&str, usize> = BTreeMap::new();
+        for t in d.iter().filter(|t| cmp(t, &kth).is_le()) {
+            *votes.entry(t.0).or_default() += 1;
+        }
+        let best = votes.values().copied().max().unwrap_or(0);
+        if votes.get(name).copied().unwrap_or(0) == best {
+            let own = d.iter().find(|t| t.0 == name).unwrap();
+            hits.push(Hit { id, distance: (own.1 as f64 / own.2 as f64) as f32 });
+        }
+    }
+    hits.sort_by(|a, b| a.distance.total_cmp(&b.distance).then(a.id.cmp(&b.id)));
+    hits
 }
 
 fn part_strategy() -> impl Strategy<Value = Part> {
@@ -637,6 +741,19 @@ fn check_with(ix: &Index, live: &BTreeMap<MotionId, Motion>, case: &Case) -> Res
             let got = ix.search_nearest(*part, &name, &names, case.reject).unwrap();
             prop_assert_eq!(&got, &want, "index nearest:{} {} {}", case.reject, part, p);
             prop_assert_eq!(&scan.search_nearest(*part, &name, &names, case.reject).unwrap(), &want, "scan nearest");
+        }
+        // knn: the patterns as teacher motions, two names among them.
+        let teachers: Vec<(String, Pattern)> =
+            pats.iter().enumerate().map(|(i, p)| (format!("t{}", i % 2), p.clone())).collect();
+        for k in [1, 2, 3] {
+            for name in ["t0", "t1"] {
+                if !teachers.iter().any(|(n, _)| n == name) {
+                    continue;
+                }
+                let want = naive_knn(live, *part, name, &teachers, k, params);
+                prop_assert_eq!(&ix.search_knn(*part, name, &teachers, k).unwrap(), &want, "index knn:{} {}", k, part);
+                prop_assert_eq!(&scan.search_knn(*part, name, &teachers, k).unwrap(), &want, "scan knn:{} {}", k, part);
+            }
         }
     }
     // Body: one query from the first pattern of each listed part.
