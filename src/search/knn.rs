@@ -69,7 +69,7 @@ pub(super) fn vote(
 }
 
 /// Name indices of `(name, _)` items: the distinct names in first-seen order, and each item's.
-pub(super) fn name_indices<'a, T>(items: &'a [(String, T)]) -> (Vec<&'a str>, Vec<usize>) {
+pub(super) fn name_indices<T>(items: &[(String, T)]) -> (Vec<&str>, Vec<usize>) {
     let mut names: Vec<&str> = Vec::new();
     let idx = items
         .iter()
