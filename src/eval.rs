@@ -16,7 +16,7 @@ use crate::name::Name;
 use crate::part::Part;
 use crate::pattern::Pattern;
 use crate::pipeline::PipelineConfig;
-use crate::search::{Index, Mode, SearchError};
+use crate::search::{Index, Mode, SearchError, Teachers};
 use crate::standardize::StandardModel;
 use crate::store::{MotionId, MotionRecord, Store, StoreError};
 use serde::Serialize;
@@ -98,11 +98,8 @@ pub struct Prepared {
     body_truth: BTreeMap<String, usize>,
     /// The database's names as written in its label file, by canonical name.
     shown: BTreeMap<String, String>,
-    /// Teacher motions' keys as patterns with their canonical names, per part (for `knn`).
-    teacher_keys: [Vec<(String, Pattern)>; 5],
-    /// Teacher ranges all five parts share, each with its name and every part's key (for body
-    /// `knn`).
-    teacher_bodies: Vec<(String, Vec<(Part, Pattern)>)>,
+    /// The teacher motions and ranges `knn` votes with.
+    teachers: Teachers,
 }
 
 /// Table 1 as a confusion matrix: how often a database item of each true name (row) was
@@ -174,31 +171,8 @@ pub fn prepare(
         shown.entry(canon(&r.name)).or_insert_with(|| r.name.clone());
     }
     let index = Index::build(params, db.iter().copied())?;
-    let mut teacher_keys: [Vec<(String, Pattern)>; 5] = Default::default();
-    let mut by_range: BTreeMap<(u64, u64, u64), Vec<&MotionRecord>> = BTreeMap::new();
-    for m in all.iter().filter(|m| m.name.is_some()) {
-        let name = canon(m.name.as_deref().expect("a teacher motion"));
-        teacher_keys[m.part.index()].push((name, Pattern::of_key(&m.key)));
-        by_range.entry((m.take.0, m.start, m.end)).or_default().push(m);
-    }
-    let teacher_bodies = by_range
-        .into_values()
-        .filter(|ms| Part::ALL.iter().all(|p| ms.iter().any(|m| m.part == *p)))
-        .filter_map(|ms| {
-            let name = canon(ms[0].name.as_deref()?);
-            ms.iter().all(|m| m.name.as_deref().map(canon).as_deref() == Some(name.as_str())).then(|| {
-                let pats = Part::ALL
-                    .iter()
-                    .map(|&p| {
-                        let m = ms.iter().filter(|m| m.part == p).min_by_key(|m| m.id).expect("every part");
-                        (p, Pattern::of_key(&m.key))
-                    })
-                    .collect();
-                (name, pats)
-            })
-        })
-        .collect();
-    Ok(Prepared { _dir: dir, dict, index, truth, per_part, body_truth, shown, teacher_keys, teacher_bodies })
+    let teachers = Teachers::of(all.iter().filter(|m| m.name.is_some()));
+    Ok(Prepared { _dir: dir, dict, index, truth, per_part, body_truth, shown, teachers })
 }
 
 impl Prepared {
@@ -329,19 +303,19 @@ impl Prepared {
     ) -> Result<Vec<MotionId>, EvalError> {
         match (target, mode) {
             (Target::Part(p), Mode::Knn(k)) => {
-                let teachers = &self.teacher_keys[p.index()];
-                if !teachers.iter().any(|(n, _)| n == canon) {
+                if !self.teachers.teaches(p, canon) {
                     return Ok(Vec::new());
                 }
-                return Ok(self.index.search_knn(p, canon, teachers, k)?.into_iter().map(|h| h.id).collect());
+                let hits = self.index.search_knn(p, canon, self.teachers.part(p), k)?;
+                return Ok(hits.into_iter().map(|h| h.id).collect());
             }
             (Target::Body, Mode::Knn(k)) => {
-                if !self.teacher_bodies.iter().any(|(n, _)| n == canon) {
+                if !self.teachers.teaches_body(canon) {
                     return Ok(Vec::new());
                 }
                 return Ok(self
                     .index
-                    .search_body_knn(canon, &self.teacher_bodies, k)?
+                    .search_body_knn(canon, self.teachers.bodies(), k)?
                     .into_iter()
                     .map(|h| h.motions[0].1)
                     .collect());

@@ -131,6 +131,9 @@ fn an_operator_session_with_the_buyofu_command() {
     assert_eq!(rebuilt[0]["class"], "ACK", "{rebuilt:?}");
     let online = json_lines(&ok(on(&rig, &["search", "yoi > hikite", "--part", "right_arm", "--json"])));
     assert_eq!(online[0]["class"], "SEARCH", "{online:?}");
+    let knn_args = ["search", "yoi > hikite", "--part", "right_arm", "--mode", "knn:3", "--json"];
+    let online_knn = json_lines(&ok(on(&rig, &knn_args)));
+    assert!(!online_knn[0]["hits"].as_array().unwrap().is_empty(), "{online_knn:?}");
     let words = json_lines(&ok(on(&rig, &["words", "--json"])));
     assert_eq!(words[0]["class"], "WORDS");
     assert!(words[0]["words"].as_array().unwrap().iter().any(|w| w["word"] == "hikite"), "{words:?}");
@@ -144,6 +147,9 @@ fn an_operator_session_with_the_buyofu_command() {
     assert!(s.success(), "{s}");
     let res = json_lines(&ok(buyofu(&["search", "--db", &db, "yoi > hikite", "--part", "right_arm", "--json"])));
     assert_eq!(res, online, "offline and online search differ");
+    let mut offline_knn = vec!["search", "--db", &db];
+    offline_knn.extend(&knn_args[1..]);
+    assert_eq!(json_lines(&ok(buyofu(&offline_knn))), online_knn, "offline and online knn differ");
     let r = &res[0];
     assert_eq!(r["class"], "SEARCH");
     // Words compare case-insensitively.

@@ -13,7 +13,7 @@ use buyofu::dictionary::{Dictionary, DEFAULT_THRESHOLD};
 use buyofu::generate;
 use buyofu::part::Part;
 use buyofu::pattern::Pattern;
-use buyofu::search::{Index, Mode};
+use buyofu::search::{Index, Mode, Teachers};
 use buyofu::store::{MotionId, Store};
 use daemon_util::{calibrate, Client, Rig, RigOptions};
 use serde_json::{json, Value};
@@ -117,11 +117,19 @@ fn mode_of(text: &str) -> Mode {
 }
 
 /// The library's answer to a part search by name on the offline database.
-fn expected_part(ix: &Index, dict: &Dictionary, name: &str, part: Part, mode: Mode) -> (String, Vec<(u64, f64)>) {
+fn expected_part(
+    ix: &Index,
+    dict: &Dictionary,
+    teachers: &Teachers,
+    name: &str,
+    part: Part,
+    mode: Mode,
+) -> (String, Vec<(u64, f64)>) {
     let parsed = dict.parse_name(name).unwrap();
     let canon = parsed.to_string();
     let pattern = generate::generate(&parsed, part, dict).unwrap();
     let hits = match mode {
+        Mode::Knn(k) => ix.search_knn(part, &canon, teachers.part(part), k).unwrap(),
         Mode::Nearest { reject } => {
             let mut names = vec![(canon.clone(), pattern.clone())];
             names.extend(generate::generate_all_names(part, dict).into_iter().filter(|(n, _)| *n != canon));
@@ -133,12 +141,19 @@ fn expected_part(ix: &Index, dict: &Dictionary, name: &str, part: Part, mode: Mo
 }
 
 /// The library's answer to a body search by name.
-fn expected_body(ix: &Index, dict: &Dictionary, name: &str, mode: Mode) -> Vec<(u64, u64, u64, f64)> {
+fn expected_body(
+    ix: &Index,
+    dict: &Dictionary,
+    teachers: &Teachers,
+    name: &str,
+    mode: Mode,
+) -> Vec<(u64, u64, u64, f64)> {
     let parsed = dict.parse_name(name).unwrap();
     let canon = parsed.to_string();
     let query: Vec<(Part, Pattern)> =
         Part::ALL.iter().filter_map(|&p| generate::generate(&parsed, p, dict).ok().map(|k| (p, k))).collect();
     let hits = match mode {
+        Mode::Knn(k) => ix.search_body_knn(&canon, teachers.bodies(), k).unwrap(),
         Mode::Nearest { reject } => {
             let mut by: BTreeMap<String, Vec<(Part, Pattern)>> = BTreeMap::new();
             for p in Part::ALL {
@@ -158,7 +173,7 @@ fn expected_body(ix: &Index, dict: &Dictionary, name: &str, mode: Mode) -> Vec<(
 }
 
 const NAMES: [&str; 3] = ["Age Uke", "Gedan Barai > Age Uke", "Chudan Tsuki"];
-const MODES: [&str; 5] = ["exact", "within:1", "ranked:5", "nearest", "nearest:0.8"];
+const MODES: [&str; 7] = ["exact", "within:1", "ranked:5", "nearest", "nearest:0.8", "knn", "knn:3"];
 
 #[test]
 fn searches_through_the_daemon_are_the_librarys() {
@@ -269,6 +284,12 @@ fn searches_through_the_daemon_are_the_librarys() {
                 let req = json!({"cmd": "search", "name": name, "part": part, "mode": mode, "limit": 1000});
                 let r = q.ok(req.clone());
                 assert_eq!((r["part"].as_str(), r["truncated"].as_bool()), (Some(part), Some(false)), "{r}");
+                if mode.starts_with("knn") {
+                    // knn votes for names: a key alone has none.
+                    q.err(json!({"cmd": "search.key", "key": r["key"], "part": part, "mode": mode}), "bad_argument");
+                    part_searches.push((name, part, mode, r));
+                    continue;
+                }
                 // The same key given as a key finds the same motions.
                 let by_key =
                     q.ok(json!({"cmd": "search.key", "key": r["key"], "part": part, "mode": mode, "limit": 1000}));
@@ -328,6 +349,10 @@ fn searches_through_the_daemon_are_the_librarys() {
     }
     let msg = q.err(json!({"cmd": "search.key", "key": "-".repeat(30), "part": "legs"}), "blank_key");
     assert!(msg.contains("all '-'"), "{msg}");
+    // knn needs teacher motions of the name itself; the words alone do not do.
+    let msg = q.err(json!({"cmd": "search", "name": "Age Barai", "part": "right_arm", "mode": "knn"}), "not_taught");
+    assert!(msg.contains("'age barai'") && msg.contains("nearest"), "{msg}");
+    q.err(json!({"cmd": "search.like", "motion": 1, "mode": "knn:3"}), "bad_argument");
     let msg = q.err(json!({"cmd": "search.like", "motion": 999_999}), "no_such_motion");
     assert!(msg.contains("999999"), "{msg}");
     let t1_arm = motions_of(&mut q, t1).iter().find(|m| m.1 == "right_arm").unwrap().0;
@@ -354,6 +379,8 @@ fn searches_through_the_daemon_are_the_librarys() {
     let ix = Index::from_store(&store).unwrap();
     let dict = Dictionary::from_store(&store, DEFAULT_THRESHOLD).unwrap();
     let stored = Dictionary::open(&store, DEFAULT_THRESHOLD).unwrap();
+    let named: Vec<_> = store.all_motions().unwrap().map(Result::unwrap).filter(|m| m.name.is_some()).collect();
+    let teachers = Teachers::of(named);
     let vocab = |d: &Dictionary| d.vocabulary().iter().map(|(w, n)| (w.to_string(), n)).collect::<BTreeMap<_, _>>();
     assert_eq!(final_words, vocab(&dict), "the daemon's incremental dictionary is not the rebuilt one");
     assert_eq!(vocab(&stored), vocab(&dict));
@@ -365,14 +392,14 @@ fn searches_through_the_daemon_are_the_librarys() {
     }
     let mut nonempty = 0;
     for (name, part, mode, r) in &part_searches {
-        let (key, want) = expected_part(&ix, &dict, name, part.parse().unwrap(), mode_of(mode));
+        let (key, want) = expected_part(&ix, &dict, &teachers, name, part.parse().unwrap(), mode_of(mode));
         assert_eq!(r["key"], key, "{name} {part} {mode}");
         assert_eq!(part_hits(r), want, "{name} {part} {mode}");
         nonempty += usize::from(!want.is_empty());
     }
     assert!(nonempty > part_searches.len() / 2, "most searches find something ({nonempty} of {})", part_searches.len());
     for (name, mode, r) in &body_searches {
-        assert_eq!(body_hits(r), expected_body(&ix, &dict, name, mode_of(mode)), "{name} body {mode}");
+        assert_eq!(body_hits(r), expected_body(&ix, &dict, &teachers, name, mode_of(mode)), "{name} body {mode}");
     }
     for (mode, r) in &likes {
         let want: Vec<(u64, f64)> = ix

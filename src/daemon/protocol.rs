@@ -57,6 +57,8 @@ pub enum Code {
     BlankKey,
     /// A body search on a database without time ranges shared by all five parts.
     NoSharedRanges,
+    /// A `knn` search for a name no teacher motion (of that part, or range) carries.
+    NotTaught,
     /// A fault of the daemon or its database (the message says which).
     Internal,
 }
@@ -81,13 +83,14 @@ impl Code {
             Code::ShuttingDown => "shutting_down",
             Code::UnknownWord => "unknown_word",
             Code::BlankKey => "blank_key",
+            Code::NotTaught => "not_taught",
             Code::NoSharedRanges => "no_shared_ranges",
             Code::Internal => "internal",
         }
     }
 
     /// Every code (for the documentation test).
-    pub const ALL: [Code; 19] = [
+    pub const ALL: [Code; 20] = [
         Code::LineTooLong,
         Code::BadJson,
         Code::NotObject,
@@ -106,6 +109,7 @@ impl Code {
         Code::UnknownWord,
         Code::BlankKey,
         Code::NoSharedRanges,
+        Code::NotTaught,
         Code::Internal,
     ];
 }

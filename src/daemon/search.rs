@@ -27,7 +27,7 @@ use crate::generate::{self, GenerateError, UnknownWord, SUGGESTIONS};
 use crate::name::Name;
 use crate::part::Part;
 use crate::pattern::Pattern;
-use crate::search::{BodyHit, Hit, Index, Mode, SearchError};
+use crate::search::{BodyHit, Hit, Index, Mode, SearchError, Teachers};
 use crate::store::{MotionId, StoreError};
 use serde_json::{Map, Value};
 use std::collections::BTreeMap;
@@ -166,6 +166,68 @@ fn run_part(ix: &Index, part: Part, mode: Mode, pattern: &Pattern, names: &[(Str
     }
 }
 
+/// The teacher motions `knn` votes with: the named motions of the takes not discarded.
+fn teachers(c: &Call<'_>) -> Result<Teachers, ProtoError> {
+    let mut named = Vec::new();
+    for m in c.ctx.store.all_motions().map_err(store_error)? {
+        let m = m.map_err(store_error)?;
+        if m.name.is_some() {
+            named.push(m);
+        }
+    }
+    Ok(Teachers::of(named))
+}
+
+/// `knn` votes for names, so it answers only `search` by name.
+fn knn_refused(cmd: &str, mode: Mode) -> Result<(), ProtoError> {
+    match mode {
+        Mode::Knn(_) => Err(ProtoError::bad_argument(format!(
+            "{cmd}: mode {mode} votes for a name among the teacher motions: search by name, or use nearest or ranked:K"
+        ))),
+        _ => Ok(()),
+    }
+}
+
+fn not_taught(canon: &str, what: &str) -> ProtoError {
+    ProtoError::new(
+        Code::NotTaught,
+        format!(
+            "search: knn votes with teacher motions, and no {what} is named '{canon}' yet: name some, or search with \
+             mode nearest (which builds the key from the words)"
+        ),
+    )
+}
+
+/// A `knn` search by name: the motions (ranges) whose nearest teacher motions vote for it.
+fn search_knn(c: &Call<'_>, target: Target, canon: &str, k: usize) -> Result<Either, ProtoError> {
+    let t = teachers(c)?;
+    let live = c.ctx.catalog.index();
+    match target {
+        Target::Part(part) => {
+            if !t.teaches(part, canon) {
+                return Err(not_taught(canon, &format!("{part} motion")));
+            }
+            live.index.search_knn(part, canon, t.part(part), k).map(Either::Part)
+        }
+        Target::Body => {
+            if live.index.shared_ranges() == 0 {
+                return Err(search_error("search", SearchError::NoSharedRanges));
+            }
+            if !t.teaches_body(canon) {
+                return Err(not_taught(canon, "range of all five parts"));
+            }
+            live.index.search_body_knn(canon, t.bodies(), k).map(Either::Body)
+        }
+    }
+    .map_err(|e| search_error("search", e))
+}
+
+/// Hits of a part or of the body.
+enum Either {
+    Part(Vec<Hit>),
+    Body(Vec<BodyHit>),
+}
+
 fn run_body(ix: &Index, mode: Mode, query: &BodyQuery, names: &[(String, BodyQuery)]) -> SearchResult<BodyHit> {
     match mode {
         Mode::Nearest { reject } => ix.search_body_nearest(&names[0].0, names, reject),
@@ -251,6 +313,24 @@ pub fn search(c: &Call<'_>) -> CmdResult {
     let name = dict.parse_name(text).map_err(|e| ProtoError::bad_argument(format!("search: \"name\": {e}")))?;
     let canon = name.to_string();
     let nearest = matches!(mode, Mode::Nearest { .. });
+    if let Mode::Knn(k) = mode {
+        // The reply still shows the key the words generate, where they do.
+        let target = target.unwrap_or(Target::Body);
+        let keys: Vec<(Part, Pattern)> =
+            Part::ALL.iter().filter_map(|&p| generate::generate(&name, p, &dict).ok().map(|k| (p, k))).collect();
+        drop(dict);
+        return match search_knn(c, target, &canon, k)? {
+            Either::Part(hits) => {
+                let Target::Part(part) = target else { unreachable!("part hits come from a part search") };
+                let key = keys.into_iter().find(|(p, _)| *p == part).map(|(_, k)| k);
+                let key = key.unwrap_or_else(|| {
+                    Pattern::new(vec![None; c.ctx.catalog.index().index.key_len(part).unwrap_or(0)])
+                });
+                part_reply(c, head(Some(canon), None), part, mode, &key, &hits, limit)
+            }
+            Either::Body(hits) => body_reply(c, head(Some(canon), None), mode, &keys, &hits, limit),
+        };
+    }
     match target.unwrap_or(Target::Body) {
         Target::Part(part) => {
             let pattern = generate::generate(&name, part, &dict).map_err(|e| generate_error(e, &dict))?;
@@ -291,6 +371,7 @@ pub fn search_key(c: &Call<'_>) -> CmdResult {
     c.req.allow(&["key", "part", "mode", "limit"])?;
     let text = c.req.str("key")?;
     let Common { target, mode, limit } = common(c)?;
+    knn_refused("search.key", mode)?;
     let part = match target {
         Some(Target::Part(p)) => p,
         None => {
@@ -325,6 +406,7 @@ pub fn search_like(c: &Call<'_>) -> CmdResult {
     c.req.allow(&["motion", "part", "mode", "limit"])?;
     let id = MotionId(c.req.u64("motion")?);
     let Common { target, mode, limit } = common(c)?;
+    knn_refused("search.like", mode)?;
     let store = &c.ctx.store;
     let rec = store.motion(id).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoMotion(id)))?;
     if !c.ctx.catalog.index().index.contains(id) {

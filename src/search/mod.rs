@@ -20,6 +20,7 @@ pub mod index;
 pub mod knn;
 pub mod mode;
 pub mod scan;
+pub mod teachers;
 
 #[cfg(test)]
 mod tests;
@@ -28,6 +29,7 @@ pub use body::BodyHit;
 pub use index::{Index, Span};
 pub use mode::{Mode, ModeError};
 pub use scan::Scan;
+pub use teachers::Teachers;
 
 use crate::part::{Part, UnknownPart};
 use crate::store::{MotionId, StoreError};

@@ -33,13 +33,23 @@ pub struct Args {
     /// How much faster than tempo 1 the kata is performed (1 = about 49 s an actor).
     #[arg(long, default_value_t = 4.0)]
     tempo: f64,
-    /// Search mode for the third actor: exact, within:K, ranked:K, nearest, nearest:R.
-    #[arg(long, default_value = "nearest")]
+    /// Search mode for the third actor: exact, within:K, ranked:K, nearest[:R], knn[:K]
+    /// (the evaluation's best: a vote of the nearest teacher motions).
+    #[arg(long, default_value = "knn")]
     mode: String,
+    /// Key the paper's way (n = m = 5, one site per part) instead of the evaluation's choice.
+    #[arg(long)]
+    paper_key: bool,
     /// The kata's seed (the same for every actor).
     #[arg(long, default_value_t = 1)]
     seed: u64,
 }
+
+/// The key the Shorin-ryu evaluation chose on teacher data (eval/run.sh): n = 8, m = 9,
+/// hand and forearm for each arm, both feet for the legs.
+const CHOSEN_KEY: &str = "n = 8\nm = 9\n\n[pipeline.sites]\nhead = [\"head\"]\n\
+    right_arm = [\"right_hand\", \"right_forearm\"]\nleft_arm = [\"left_hand\", \"left_forearm\"]\n\
+    trunk = [\"chest\"]\nlegs = [\"right_foot\", \"left_foot\"]\n";
 
 /// Actors in the simulator's order; the first two are teachers, the third the database.
 const ACTORS: [&str; 3] = ["A1", "A2", "A3"];
@@ -270,10 +280,11 @@ fn demo(a: &Args, scene: &mut Scene, sim_bin: &Path, daemon_bin: &Path, started:
     let text = format!(
         "[daemon]\nrun_dir = {run:?}\ndb = {db:?}\nlog = \"info,sled=warn\"\n\n\
          [tracker]\nport = {tty:?}\nfast_startup = true\nwatchdog_ms = 1000\nbackoff_max_ms = 200\n\n\
-         [capture]\ncalibration_timeout_s = 10.0\n\n[pipeline]\nboundaries = \"detected\"\n",
+         [capture]\ncalibration_timeout_s = 10.0\n\n[pipeline]\nboundaries = \"detected\"\n{key}",
         run = run_dir.display().to_string(),
         db = dir.join("db").display().to_string(),
         tty = tty.display().to_string(),
+        key = if a.paper_key { "" } else { CHOSEN_KEY },
     );
     std::fs::write(&config, text)?;
     let mut d = Command::new(daemon_bin);

@@ -11,7 +11,7 @@ use buyofu::eval::Target;
 use buyofu::generate;
 use buyofu::part::Part;
 use buyofu::pattern::Pattern;
-use buyofu::search::{Index, Mode};
+use buyofu::search::{Index, Mode, Teachers};
 use buyofu::store::{MotionId, MotionRecord, Store};
 use serde_json::{json, Map, Value};
 use std::path::Path;
@@ -70,11 +70,33 @@ pub fn search(store: &Store, q: &SearchQuery) -> anyhow::Result<Value> {
     out.insert("name".into(), json!(canon));
     out.insert("part".into(), json!(target.to_string()));
     out.insert("mode".into(), json!(mode.to_string()));
+    let teachers = || -> anyhow::Result<Teachers> {
+        let named: Vec<MotionRecord> =
+            store.all_motions()?.filter(|m| m.as_ref().map_or(true, |m| m.name.is_some())).collect::<Result<_, _>>()?;
+        Ok(Teachers::of(named))
+    };
+    let not_taught = |what: &str| {
+        anyhow::anyhow!(
+            "not_taught: search: knn votes with teacher motions, and no {what} is named '{canon}' yet: name some, or \
+             search with mode nearest (which builds the key from the words)"
+        )
+    };
     match target {
         Target::Part(part) => {
-            let pattern = generate::generate_from_text(text, part, &dict)?;
+            let generated = generate::generate_from_text(text, part, &dict);
+            let pattern = match (generated, mode) {
+                (Ok(p), _) => p,
+                // knn does not need the words' key; the reply shows a blank one.
+                (Err(_), Mode::Knn(_)) => Pattern::new(vec![None; index.key_len(part).unwrap_or(0)]),
+                (Err(e), _) => return Err(e.into()),
+            };
             out.insert("key".into(), json!(pattern.to_string()));
             let hits = match mode {
+                Mode::Knn(k) => {
+                    let t = teachers()?;
+                    anyhow::ensure!(t.teaches(part, &canon), not_taught(&format!("{part} motion")));
+                    index.search_knn(part, &canon, t.part(part), k)?
+                }
                 Mode::Nearest { reject } => {
                     let mut names = generate::generate_all_names(part, &dict);
                     if !names.iter().any(|(n, _)| *n == canon) {
@@ -106,9 +128,15 @@ pub fn search(store: &Store, q: &SearchQuery) -> anyhow::Result<Value> {
                     Err(e) => return Err(e.into()),
                 }
             }
-            anyhow::ensure!(!query.is_empty(), "blank_key: the name '{canon}' gives no key for any part");
+            let knn = matches!(mode, Mode::Knn(_));
+            anyhow::ensure!(knn || !query.is_empty(), "blank_key: the name '{canon}' gives no key for any part");
             out.insert("keys".into(), Value::Object(keys));
             let hits = match mode {
+                Mode::Knn(k) => {
+                    let t = teachers()?;
+                    anyhow::ensure!(t.teaches_body(&canon), not_taught("range of all five parts"));
+                    index.search_body_knn(&canon, t.bodies(), k)?
+                }
                 Mode::Nearest { reject } => {
                     let mut names: std::collections::BTreeMap<String, Vec<(Part, Pattern)>> = Default::default();
                     for p in Part::ALL {
