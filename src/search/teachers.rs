@@ -86,7 +86,7 @@ mod tests {
             start,
             end: start + 10,
             source: BoundarySource::Label,
-            key: Key::parse("ABCDEF", KeyParams::new(1, 5).unwrap()).unwrap(),
+            key: Key::parse(&"ABCDE".repeat(6), KeyParams::new(5, 5).unwrap()).unwrap(),
             values: Vec::new(),
             name: name.map(str::to_string),
             named_by: None,
