@@ -629,23 +629,10 @@ impl Index {
         teachers: &[(String, Pattern)],
         k: usize,
     ) -> Result<Vec<Hit>, SearchError> {
-        if k == 0 {
-            return Err(SearchError::BadKnn);
-        }
         let pi = &self.parts[part.index()];
-        let (names, idx) = super::knn::name_indices(teachers);
-        let own = names.iter().position(|n| *n == name).ok_or_else(|| SearchError::UnknownName(name.into()))?;
-        let mut compiled = Vec::with_capacity(teachers.len());
-        for ((_, p), &i) in teachers.iter().zip(&idx) {
-            if p.is_blank() {
-                continue;
-            }
-            match pi.compile(part, p, self.params)? {
-                Some(c) => compiled.push((i, c)),
-                None => return Ok(Vec::new()),
-            }
-        }
-        let voters = super::knn::Voters::new(compiled, names.len(), own, k);
+        let Some(voters) = super::knn::Voters::build(name, teachers, k, |p| pi.compile(part, p, self.params))? else {
+            return Ok(Vec::new());
+        };
         let mut hits = Vec::new();
         pi.each_key(pi.alive.iter(), |slot, key| {
             if let Some(distance) = voters.retrieves(key) {

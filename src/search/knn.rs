@@ -14,6 +14,8 @@
 //! motion for each tied name.
 
 use super::distance::{nearer, Compiled};
+use super::SearchError;
+use crate::pattern::Pattern;
 use std::cmp::Ordering;
 
 /// Teacher patterns compiled for one part, with the index of the name each carries.
@@ -28,6 +30,32 @@ impl Voters {
     /// `own` is the searched name's index among `names` distinct names.
     pub(super) fn new(teachers: Vec<(usize, Compiled)>, names: usize, own: usize, k: usize) -> Voters {
         Voters { teachers, names, own, k }
+    }
+
+    /// The voters for `name` among `teachers`, each pattern compiled by `compile` (`None`:
+    /// the part holds no keys, so nothing can be retrieved). All-`-` teachers do not vote.
+    pub(super) fn build(
+        name: &str,
+        teachers: &[(String, Pattern)],
+        k: usize,
+        mut compile: impl FnMut(&Pattern) -> Result<Option<Compiled>, SearchError>,
+    ) -> Result<Option<Voters>, SearchError> {
+        if k == 0 {
+            return Err(SearchError::BadKnn);
+        }
+        let (names, idx) = name_indices(teachers);
+        let own = names.iter().position(|n| *n == name).ok_or_else(|| SearchError::UnknownName(name.into()))?;
+        let mut compiled = Vec::with_capacity(teachers.len());
+        for ((_, p), &i) in teachers.iter().zip(&idx) {
+            if p.is_blank() {
+                continue;
+            }
+            match compile(p)? {
+                Some(c) => compiled.push((i, c)),
+                None => return Ok(None),
+            }
+        }
+        Ok(Some(Voters::new(compiled, names.len(), own, k)))
     }
 
     /// The mean distance to the nearest teacher motion of the searched name when the key's

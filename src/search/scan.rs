@@ -4,7 +4,7 @@
 //! gets) and a reference for the tests. Same answers as [`Index`](super::Index), same order.
 
 use super::distance::{accepts, nearer, Compiled};
-use super::knn::{name_indices, Voters};
+use super::knn::Voters;
 use super::{Hit, Mode, SearchError};
 use crate::key::KeyParams;
 use crate::part::Part;
@@ -152,21 +152,6 @@ impl Scan {
         teachers: &[(String, Pattern)],
         k: usize,
     ) -> Result<Option<Voters>, SearchError> {
-        if k == 0 {
-            return Err(SearchError::BadKnn);
-        }
-        let (names, idx) = name_indices(teachers);
-        let own = names.iter().position(|n| *n == name).ok_or_else(|| SearchError::UnknownName(name.into()))?;
-        let mut compiled = Vec::with_capacity(teachers.len());
-        for ((_, p), &i) in teachers.iter().zip(&idx) {
-            if p.is_blank() {
-                continue;
-            }
-            match self.compile(part, p)? {
-                Some(c) => compiled.push((i, c)),
-                None => return Ok(None),
-            }
-        }
-        Ok(Some(Voters::new(compiled, names.len(), own, k)))
+        Voters::build(name, teachers, k, |p| self.compile(part, p))
     }
 }
