@@ -1,11 +1,15 @@
 //! `buyofu eval`: the paper's Table 1 on label files.
 //!
-//! The defaults are the settings chosen on teacher data only for the Shorin-ryu clips
-//! (`eval/run.sh`, README "Retrieval evaluation"): n = 8, m = 9, both feet for the legs, hand and
-//! forearm for each arm, and `knn` matching. `--n 5 --m 5 --legs right_foot --right-arm right_hand
-//! --left-arm left_hand` is the paper's key.
+//! The defaults are the settings a sweep over the Shorin-ryu sessions picked (README "Retrieval
+//! evaluation": one setting for all rotations, so each rotation's database session took part in
+//! the choice): n = 8, m = 9, both feet for the legs, hand and forearm for each arm, and `knn`
+//! matching. `--n 5 --m 5 --legs right_foot --right-arm right_hand --left-arm left_hand` is the
+//! paper's key. `--choose` picks key setting and mode instead on the teacher files alone
+//! (leave-one-teacher-out over a grid; `buyofu::eval::choose`), then evaluates the database with
+//! the choice.
 
 use buyofu::dictionary::DEFAULT_THRESHOLD;
+use buyofu::eval::choose::{self, Choice, Grid};
 use buyofu::eval::{self, Confusion, Report, Target};
 use buyofu::pipeline::PipelineConfig;
 use buyofu::search::Mode;
@@ -23,7 +27,7 @@ pub struct Args {
     database: Vec<PathBuf>,
     /// exact, within:K, ranked:K, ranked (K = the name's appearances), nearest[:R], knn[:K];
     /// comma-separated or repeated for several tables from one import.
-    #[arg(long, default_value = "knn", value_parser = parse_mode, value_delimiter = ',')]
+    #[arg(long, default_value = "knn", value_parser = parse_mode, value_delimiter = ',', conflicts_with = "choose")]
     mode: Vec<Mode>,
     /// A part, or body (ranges all parts share); comma-separated or repeated.
     #[arg(long, default_value = "body", value_delimiter = ',')]
@@ -32,18 +36,18 @@ pub struct Args {
     #[arg(long, default_value_t = DEFAULT_THRESHOLD)]
     threshold: f64,
     /// Key sample points and levels.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, conflicts_with = "choose")]
     n: usize,
-    #[arg(long, default_value_t = 9)]
+    #[arg(long, default_value_t = 9, conflicts_with = "choose")]
     m: u8,
     /// Representative sites of the legs, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "right_foot,left_foot")]
+    #[arg(long, value_delimiter = ',', default_value = "right_foot,left_foot", conflicts_with = "choose")]
     legs: Vec<Site>,
     /// Representative sites of the right arm, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "right_hand,right_forearm")]
+    #[arg(long, value_delimiter = ',', default_value = "right_hand,right_forearm", conflicts_with = "choose")]
     right_arm: Vec<Site>,
     /// Representative sites of the left arm, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "left_hand,left_forearm")]
+    #[arg(long, value_delimiter = ',', default_value = "left_hand,left_forearm", conflicts_with = "choose")]
     left_arm: Vec<Site>,
     /// Frame of head, arms and trunk: heading (default) or waist (the paper's).
     #[arg(long, default_value = "heading")]
@@ -51,29 +55,55 @@ pub struct Args {
     /// Also print (or, with --json, emit) the confusion matrix: true name × searched name.
     #[arg(long)]
     confusion: bool,
-    /// One JSON object per table (and per confusion matrix) a line.
+    /// One JSON object per table (and per confusion matrix) a line; with --choose one object per
+    /// --part: {"chosen":…,"sweep":[…],"report":{…}} (and "confusion" with --confusion).
     #[arg(long)]
     json: bool,
+    /// Choose n, m, legs, arms and mode on the teacher files only: every grid setting scored by
+    /// leave-one-teacher-out (each ordered pair of teacher files, one the teacher, the other
+    /// searched, for the --part targets; score: mean of (recall + precision) / 2); the best,
+    /// ties to smaller n, then m, then fewer sites, then the mode listed first, then evaluates
+    /// the database with it. Needs ≥ 2 --teacher files.
+    #[arg(long)]
+    choose: bool,
+    /// --choose: the sample points tried, comma-separated.
+    #[arg(long, default_value = choose::DEFAULT_N, requires = "choose")]
+    grid_n: String,
+    /// --choose: the levels tried, comma-separated.
+    #[arg(long, default_value = choose::DEFAULT_M, requires = "choose")]
+    grid_m: String,
+    /// --choose: the legs' sites tried, alternatives separated by ';', sites by ','.
+    #[arg(long, default_value = choose::DEFAULT_LEGS, requires = "choose")]
+    grid_legs: String,
+    /// --choose: the arms' segments tried (hand, forearm, upper_arm; each meaning that segment of
+    /// both arms), alternatives separated by ';', segments by ','.
+    #[arg(long, default_value = choose::DEFAULT_ARMS, requires = "choose")]
+    grid_arms: String,
+    /// --choose: the modes tried, comma-separated, in order of preference on ties.
+    #[arg(long, default_value = choose::DEFAULT_MODES, requires = "choose")]
+    grid_mode: String,
 }
 
 /// `ranked` alone retrieves, for each name, as many motions as it appears (R).
 fn parse_mode(s: &str) -> Result<Mode, String> {
-    if s == "ranked" {
-        return Ok(Mode::Ranked(0));
-    }
-    s.parse().map_err(|e: buyofu::search::ModeError| e.to_string())
+    eval::parse_mode(s).map_err(|e| e.to_string())
 }
 
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    let mut cfg = PipelineConfig { n: a.n, m: a.m, ..PipelineConfig::default() };
-    cfg.sites.legs = a.legs.clone();
-    cfg.sites.right_arm = a.right_arm.clone();
-    cfg.sites.left_arm = a.left_arm.clone();
-    cfg.upper_frame = match a.upper_frame.as_str() {
+    let upper_frame = match a.upper_frame.as_str() {
         "heading" => buyofu::standardize::UpperFrame::Heading,
         "waist" => buyofu::standardize::UpperFrame::Waist,
         other => anyhow::bail!("--upper-frame {other}: heading or waist"),
     };
+    let mut cfg = PipelineConfig { upper_frame, ..PipelineConfig::default() };
+    if a.choose {
+        return run_choose(a, cfg);
+    }
+    cfg.n = a.n;
+    cfg.m = a.m;
+    cfg.sites.legs = a.legs.clone();
+    cfg.sites.right_arm = a.right_arm.clone();
+    cfg.sites.left_arm = a.left_arm.clone();
     let prepared = eval::prepare(&a.teacher, &a.database, &cfg, a.threshold)?;
     for &mode in &a.mode {
         for &part in &a.part {
@@ -93,6 +123,62 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--choose`: the sweep on the teacher files, then the evaluation of the database with its winner.
+fn run_choose(a: Args, base: PipelineConfig) -> anyhow::Result<ExitCode> {
+    let grid = Grid::parse(&a.grid_n, &a.grid_m, &a.grid_legs, &a.grid_arms, &a.grid_mode)?;
+    eprintln!(
+        "choosing on the {} teacher files only: {} key settings × {} modes, one import per key setting and ordered pair",
+        a.teacher.len(),
+        grid.keys().len(),
+        grid.modes.len()
+    );
+    // The choice sees the teacher files only; the database is first read below.
+    let choice = choose::choose(&a.teacher, &a.part, &grid, &base, a.threshold, |p| {
+        eprintln!("setting {} of {}: {} ({:.1} s elapsed)", p.done, p.total, p.key, p.elapsed.as_secs_f64());
+    })?;
+    let chosen = choice.chosen();
+    let prepared = eval::prepare(&a.teacher, &a.database, &chosen.key.apply(&base), a.threshold)?;
+    if !a.json {
+        print_choice(&choice, &a.part);
+    }
+    for &part in &a.part {
+        let report = prepared.score(part, chosen.mode)?;
+        let confusion = if a.confusion { Some(prepared.confusion(part, chosen.mode)?) } else { None };
+        if a.json {
+            let mut obj = serde_json::json!({ "chosen": chosen, "sweep": choice.sweep, "report": report });
+            if let Some(c) = &confusion {
+                obj["confusion"] = serde_json::to_value(c)?;
+            }
+            println!("{obj}");
+        } else {
+            print_table(&report);
+            if let Some(c) = &confusion {
+                print_confusion(c);
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_choice(c: &Choice, parts: &[Target]) {
+    let parts: Vec<String> = parts.iter().map(Target::to_string).collect();
+    println!(
+        "chosen on the teacher files only ({} ordered pairs, part {}): {}, score {:.4}",
+        c.pairs,
+        parts.join(","),
+        c.chosen(),
+        c.chosen().score
+    );
+    println!(
+        "sweep, top {} of {} (score: mean over pairs of (recall + precision) / 2):",
+        c.sweep.len().min(10),
+        c.sweep.len()
+    );
+    for (i, s) in c.sweep.iter().take(10).enumerate() {
+        println!("{:>3}  {:.4}  {s}", i + 1, s.score);
+    }
 }
 
 fn print_table(r: &Report) {

@@ -23,6 +23,25 @@ use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;
 
+pub mod choose;
+
+/// A mode as `buyofu eval` reads it: [`Mode`]'s text, and `ranked` alone for `ranked` with K =
+/// each name's appearances (R), kept as `Mode::Ranked(0)`.
+pub fn parse_mode(s: &str) -> Result<Mode, crate::search::ModeError> {
+    if s == "ranked" {
+        return Ok(Mode::Ranked(0));
+    }
+    s.parse()
+}
+
+/// The text of a mode as [`parse_mode`] reads it (`ranked` for `Mode::Ranked(0)`).
+pub fn mode_text(mode: Mode) -> String {
+    match mode {
+        Mode::Ranked(0) => "ranked".to_string(),
+        m => m.to_string(),
+    }
+}
+
 /// One part, or the whole body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Target {
