@@ -8,12 +8,15 @@
 # (`buyofu eval`'s defaults: n = 8, m = 9, both feet, hand and forearm; README, Retrieval
 # evaluation). Printed: per mode and part the mean recall, precision (and for ranked P@R, mAP)
 # over the rotations, and each rotation's recall/precision.
+# Then Shorin-ryu with the settings chosen per rotation on its two teacher sessions only
+# (`buyofu eval --choose`, default grid, body): per rotation the chosen setting and the database
+# session's recall/precision, and the mean.
 # Usage: eval/run.sh [MODE...] (default: exact within:1 within:2 ranked nearest knn knn:3)
 set -euo pipefail
 cd "$(dirname "$0")"
 root=$(cd .. && pwd)
 bin=$root/target/release/buyofu
-[ -x "$bin" ] || (cd .. && cargo build --release -q -p buyofu)
+(cd .. && cargo build --release -q -p buyofu)
 modes=("$@")
 [ ${#modes[@]} -gt 0 ] || modes=(exact within:1 within:2 ranked nearest knn knn:3)
 modelist=$(IFS=,; echo "${modes[*]}")
@@ -64,6 +67,41 @@ if [ -d "$data" ]; then
   parts=body,head,right_arm,left_arm,trunk,legs
   table "Shorin-ryu, paper key (n=5 m=5, right foot, hands)" $parts "$tmp/shorin" .tsv "${paper[@]}"
   table "Shorin-ryu, chosen key (n=8 m=9, both feet, hand+forearm)" $parts "$tmp/shorin" .tsv
+
+  # Per rotation: the sweep on its two teacher sessions (progress to $tmp/choose<db>.err, its last
+  # line echoed), then the database session with the winner.
+  : > "$tmp/chosen"
+  for rot in "1 2 3" "1 3 2" "2 3 1"; do
+    set -- $rot
+    echo "choosing for database session $3 on sessions $1 and $2 ..." >&2
+    if ! "$bin" eval --choose --teacher "$tmp/shorin$1.tsv" --teacher "$tmp/shorin$2.tsv" \
+      --database "$tmp/shorin$3.tsv" --part body --json > "$tmp/choose$3.json" 2> "$tmp/choose$3.err"; then
+      cat "$tmp/choose$3.err" >&2
+      exit 1
+    fi
+    tail -1 "$tmp/choose$3.err" >&2
+    printf '%s\t%s,%s\t' "$3" "$1" "$2" >> "$tmp/chosen"
+    cat "$tmp/choose$3.json" >> "$tmp/chosen"
+  done
+  echo "== Shorin-ryu, settings chosen per rotation on its teacher sessions only"
+  python3 - "$tmp/chosen" <<'PY'
+import json, sys
+rows = []
+for line in open(sys.argv[1]):
+    db, teachers, js = line.split("\t", 2)
+    rows.append((db, teachers, json.loads(js)))
+print("(buyofu eval --choose, default grid, part body: each rotation's setting is the best mean of")
+print(" (recall + precision) / 2 over its two ordered teacher-session pairs; the database session is")
+print(" searched once, with that setting)")
+print(f"{'db':<3} {'teachers':<9} {'score':>6} {'recall':>6} {'prec.':>6}  chosen setting")
+for db, teachers, r in rows:
+    c, rep = r["chosen"], r["report"]
+    setting = (f"n={c['n']} m={c['m']} legs={','.join(c['legs'])} right_arm={','.join(c['right_arm'])} "
+               f"left_arm={','.join(c['left_arm'])} mode={c['mode']}")
+    print(f"{db:<3} {teachers:<9} {c['score']:>6.3f} {rep['recall']:>6.3f} {rep['precision']:>6.3f}  {setting}")
+mean = lambda k: sum(r["report"][k] for _, _, r in rows) / len(rows)
+print(f"{'mean':<13} {'':>6} {mean('recall'):>6.3f} {mean('precision'):>6.3f}")
+PY
 else
   echo "skipping Shorin-ryu: $data not found (set BUYOFU_DATA to the shared data directory)"
 fi
