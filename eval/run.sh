@@ -4,9 +4,9 @@
 #   third searched, all three rotations;
 # - synthetic (eval/synthetic.sh): the simulator's kata by 3 actors, teacher two actors, the third
 #   searched, all three rotations; per part only (its truth has no whole-body rows).
-# Each under the paper's key (n = m = 5, one site a part) and under the key chosen on teacher data
-# (`buyofu eval`'s defaults: n = 8, m = 9, both feet, hand and forearm; README, Retrieval
-# evaluation). Printed: per mode and part the mean recall, precision (and for ranked P@R, mAP)
+# Each under the paper's key (n = m = 5, one site a part) and under `buyofu eval`'s default key
+# (n = 8, m = 9, both feet, hand and forearm), picked on all three Shorin-ryu sessions (README,
+# Retrieval evaluation: each rotation's database took part, so its Shorin-ryu figures are optimistic). Printed: per mode and part the mean recall, precision (and for ranked P@R, mAP)
 # over the rotations, and each rotation's recall/precision.
 # Then Shorin-ryu with the settings chosen per rotation on its two teacher sessions only
 # (`buyofu eval --choose`, default grid, body): per rotation the chosen setting and the database
@@ -66,7 +66,7 @@ if [ -d "$data" ]; then
   done
   parts=body,head,right_arm,left_arm,trunk,legs
   table "Shorin-ryu, paper key (n=5 m=5, right foot, hands)" $parts "$tmp/shorin" .tsv "${paper[@]}"
-  table "Shorin-ryu, chosen key (n=8 m=9, both feet, hand+forearm)" $parts "$tmp/shorin" .tsv
+  table "Shorin-ryu, default key (n=8 m=9, both feet, hand+forearm; picked with all 3 sessions)" $parts "$tmp/shorin" .tsv
 
   # Per rotation: the sweep on its two teacher sessions (progress to $tmp/choose<db>.err, its last
   # line echoed), then the database session with the winner.
@@ -112,4 +112,4 @@ echo "synthetic: no body tables (the simulator's truth has per-part rows only, n
 # Actors are files a0..a2; rotations name them 1..3.
 for k in 1 2 3; do cp "$syn/a$((k - 1)).tsv" "$syn/actor$k.tsv"; done
 table "synthetic kata, paper key (n=5 m=5, right foot, hands)" $parts "$syn/actor" .tsv "${paper[@]}"
-table "synthetic kata, chosen key (n=8 m=9, both feet, hand+forearm)" $parts "$syn/actor" .tsv
+table "synthetic kata, default key (n=8 m=9, both feet, hand+forearm; picked on Shorin-ryu)" $parts "$syn/actor" .tsv

@@ -45,8 +45,8 @@ pub struct Args {
     seed: u64,
 }
 
-/// The key the Shorin-ryu evaluation chose on teacher data (eval/run.sh): n = 8, m = 9,
-/// hand and forearm for each arm, both feet for the legs.
+/// `buyofu eval`'s default key, picked on the Shorin-ryu sessions (README, Retrieval evaluation):
+/// n = 8, m = 9, hand and forearm for each arm, both feet for the legs.
 const CHOSEN_KEY: &str = "n = 8\nm = 9\n\n[pipeline.sites]\nhead = [\"head\"]\n\
     right_arm = [\"right_hand\", \"right_forearm\"]\nleft_arm = [\"left_hand\", \"left_forearm\"]\n\
     trunk = [\"chest\"]\nlegs = [\"right_foot\", \"left_foot\"]\n";
