@@ -10,8 +10,10 @@
 //!
 //! Distances are the mean level distance of [`Compiled`] patterns (circular on angles), compared
 //! exactly ([`nearer`]). The K nearest include every teacher motion tied with the K-th, so the
-//! result does not depend on the order teachers are given in; a tie in votes retrieves the
-//! motion for each tied name.
+//! result does not depend on the order teachers are given in. A tie in votes goes to the tied
+//! name whose teacher motion is nearest (so that, as in `nearest`, a motion is retrieved for
+//! one name: with K = 3 a 1–1–1 vote is common, and retrieving for all three names cost
+//! precision); only names tied in votes *and* in that distance all retrieve it.
 
 use super::distance::{nearer, Compiled};
 use super::SearchError;
@@ -71,8 +73,9 @@ impl Voters {
 }
 
 /// The vote over `(name index, sum, divisor)` distances (mean = sum / divisor), ordered by
-/// `cmp`: the K nearest with ties at the K-th, the names with most votes. Returns the own
-/// name's nearest mean when it is among the winners.
+/// `cmp`: the K nearest with ties at the K-th, the names with most votes, among them the one
+/// with the nearest teacher (all of those tied there too). Returns the own name's nearest mean
+/// when it is among the winners.
 pub(super) fn vote(
     mut d: Vec<(usize, f64, f64)>,
     names: usize,
@@ -90,10 +93,16 @@ pub(super) fn vote(
         votes[t.0] += 1;
     }
     let best = *votes.iter().max().expect("at least one name");
-    if votes[own] == 0 || votes[own] != best {
+    if votes[own] != best {
         return None;
     }
-    d.iter().find(|t| t.0 == own).map(|t| if t.2 == 0.0 { 0.0 } else { (t.1 / t.2) as f32 })
+    // `d` is sorted: the first teacher of a most-voted name is the nearest of them.
+    let nearest_winner = d.iter().find(|t| votes[t.0] == best).expect("a winner has a teacher");
+    let own_nearest = d.iter().find(|t| t.0 == own).expect("own has votes");
+    if cmp(own_nearest, nearest_winner) != Ordering::Equal {
+        return None;
+    }
+    Some(if own_nearest.2 == 0.0 { 0.0 } else { (own_nearest.1 / own_nearest.2) as f32 })
 }
 
 /// Name indices of `(name, _)` items: the distinct names in first-seen order, and each item's.
@@ -128,14 +137,20 @@ mod tests {
         assert_eq!(vote(d.clone(), 2, 1, 1, by_mean), None);
         assert_eq!(vote(d.clone(), 2, 1, 3, by_mean), Some(2.0));
         assert_eq!(vote(d.clone(), 2, 0, 3, by_mean), None);
-        // K past the teachers counts them all: 2 votes each, a tie retrieves for both.
+        // K past the teachers counts them all: 2 votes each, the tie goes to the nearer name.
         assert_eq!(vote(d.clone(), 2, 0, 10, by_mean), Some(1.0));
-        assert_eq!(vote(d, 2, 1, 10, by_mean), Some(2.0));
+        assert_eq!(vote(d, 2, 1, 10, by_mean), None);
+        // 1–1–1 among the 3 nearest: the nearest name wins alone.
+        let d = vec![(2, 1.5, 1.0), (0, 1.0, 1.0), (1, 2.0, 1.0), (0, 8.0, 1.0)];
+        assert_eq!(vote(d.clone(), 3, 0, 3, by_mean), Some(1.0));
+        assert_eq!(vote(d.clone(), 3, 1, 3, by_mean), None);
+        assert_eq!(vote(d, 3, 2, 3, by_mean), None);
     }
 
     #[test]
     fn ties_at_the_kth_distance_all_vote() {
-        // K = 1, but names 0 and 1 are equally near: both retrieved, order of teachers irrelevant.
+        // K = 1, but names 0 and 1 are equally near: tied in votes and in distance, both
+        // retrieved, whatever the order of the teachers.
         let d = vec![(1, 2.0, 2.0), (0, 1.0, 1.0), (2, 5.0, 1.0)];
         assert_eq!(vote(d.clone(), 3, 0, 1, by_mean), Some(1.0));
         assert_eq!(vote(d.clone(), 3, 1, 1, by_mean), Some(1.0));

@@ -392,8 +392,9 @@ fn body_search_over_shared_ranges() {
     assert_eq!(starts(&still), vec![(1, 0)]);
     assert_eq!(still[0].distance, 0.0);
     assert_eq!(starts(&ix.search_body_knn("step", &teachers, 1).unwrap()), vec![(1, 30)]);
-    // k = 2 counts both teachers: one vote each, a tie retrieves every range for both names.
-    assert_eq!(starts(&ix.search_body_knn("step", &teachers, 2).unwrap()), vec![(1, 30), (1, 0)]);
+    // k = 2 counts both teachers: one vote each, and the tie goes to the nearer teacher's name.
+    assert_eq!(starts(&ix.search_body_knn("step", &teachers, 2).unwrap()), vec![(1, 30)]);
+    assert_eq!(starts(&ix.search_body_knn("still", &teachers, 2).unwrap()), vec![(1, 0)]);
     assert!(ix.search_body_knn("nothing", &teachers, 1).unwrap().is_empty());
     assert!(matches!(ix.search_body_knn("nobody", &teachers, 1), Err(SearchError::UnknownName(_))));
     assert!(matches!(ix.search_body_knn("still", &teachers, 0), Err(SearchError::BadKnn)));
@@ -611,7 +612,8 @@ struct Case {
 }
 
 /// The reference of `knn:K`: every teacher's mean distance, the K nearest with ties at the K-th,
-/// the names with most votes; sorted by the nearest own teacher's mean, then id.
+/// the names with most votes and among them those with the nearest teacher; sorted by the
+/// nearest own teacher's mean, then id.
 fn naive_knn(
     live: &BTreeMap<MotionId, Motion>,
     part: Part,
@@ -642,8 +644,11 @@ fn naive_knn(
             *votes.entry(t.0).or_default() += 1;
         }
         let best = votes.values().copied().max().unwrap_or(0);
-        if votes.get(name).copied().unwrap_or(0) == best {
-            let own = d.iter().find(|t| t.0 == name).unwrap();
+        let nearest_of = |n: &str| d.iter().find(|t| t.0 == n).copied();
+        let winners: Vec<&str> = votes.iter().filter(|(_, &v)| v == best).map(|(n, _)| *n).collect();
+        let closest = winners.iter().filter_map(|n| nearest_of(n)).min_by(cmp).unwrap();
+        if winners.contains(&name) && cmp(&nearest_of(name).unwrap(), &closest).is_eq() {
+            let own = nearest_of(name).unwrap();
             hits.push(Hit { id, distance: (own.1 as f64 / own.2 as f64) as f32 });
         }
     }
