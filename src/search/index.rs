@@ -618,7 +618,7 @@ impl Index {
 
     /// The motions of `part` retrieved for `name` under [`Mode::Knn`]`(k)`: those whose `k`
     /// nearest teacher motions (every teacher tied with the k-th included) vote most for `name`
-    /// (ties retrieve for each tied name). `teachers` are the teacher motions' keys as patterns
+    /// (a vote tie: the tied name with the nearest teacher). `teachers` are the teacher motions' keys as patterns
     /// (usually [`Pattern::of_key`]), each with its name; all-`-` ones do not vote. Sorted by the
     /// distance to `name`'s nearest teacher motion, then id. Every stored key is compared with
     /// every teacher (the vote needs them all), so this scans the part.

@@ -21,8 +21,8 @@ pub enum Mode {
     /// `nearest:R`.
     Nearest { reject: f32 },
     /// A motion is retrieved for name X when X has the most votes among the `k` teacher motions
-    /// nearest to it (every teacher tied with the k-th votes too; a tie in votes retrieves for
-    /// each tied name). Needs the teacher motions: see [`super::knn`]. Text `knn` (k = 1) or
+    /// nearest to it (every teacher tied with the k-th votes too; a tie in votes goes to the
+    /// tied name with the nearest teacher). Needs the teacher motions: see [`super::knn`]. Text `knn` (k = 1) or
     /// `knn:K` (K ≥ 1).
     Knn(usize),
 }
