@@ -134,6 +134,9 @@ fn an_operator_session_with_the_buyofu_command() {
     let knn_args = ["search", "yoi > hikite", "--part", "right_arm", "--mode", "knn:3", "--json"];
     let online_knn = json_lines(&ok(on(&rig, &knn_args)));
     assert!(!online_knn[0]["hits"].as_array().unwrap().is_empty(), "{online_knn:?}");
+    let online_dict = json_lines(&ok(on(&rig, &["dictionary", "--json"])));
+    assert_eq!(online_dict[0]["class"], "DICTIONARY", "{online_dict:?}");
+    assert!(ok(on(&rig, &["dictionary", "--part", "right_arm"])).lines().any(|l| l.starts_with("right_arm ")));
     let words = json_lines(&ok(on(&rig, &["words", "--json"])));
     assert_eq!(words[0]["class"], "WORDS");
     assert!(words[0]["words"].as_array().unwrap().iter().any(|w| w["word"] == "hikite"), "{words:?}");
@@ -171,6 +174,8 @@ fn an_operator_session_with_the_buyofu_command() {
     let out = buyofu(&["search", "--db", &db, "Gedan > Barai", "--part", "right_arm"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(text(&out.stderr).contains("unknown motion words"), "{}", text(&out.stderr));
+    let offline_dict = json_lines(&ok(buyofu(&["dictionary", "--db", &db, "--json"])));
+    assert_eq!(offline_dict[0], online_dict[0]["entries"], "offline and online dictionary entries differ");
     let words = ok(buyofu(&["words", "--db", &db]));
     assert!(words.lines().any(|l| l.split_whitespace().next() == Some("hikite")), "{words}");
 }

@@ -340,6 +340,8 @@ fn searches_through_the_daemon_are_the_librarys() {
         (json!({"cmd": "search.like", "motion": "x"}), vec!["motion", "non-negative integer"]),
         (json!({"cmd": "search.like", "motion": like_of, "part": "legs"}), vec!["right_arm"]),
         (json!({"cmd": "words", "all": true}), vec!["all"]),
+        (json!({"cmd": "dictionary", "part": "tail"}), vec!["tail"]),
+        (json!({"cmd": "dictionary", "part": 3}), vec!["part"]),
     ] {
         let msg = q.err(req.clone(), "bad_argument");
         for w in words {

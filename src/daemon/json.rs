@@ -255,6 +255,27 @@ pub fn body_hit(h: &crate::search::BodyHit, names: &[Option<String>]) -> Value {
     })
 }
 
+/// The dictionary's entries of `parts`, in part order then entry order: `{part, words, count,
+/// formed, partial}` (`formed`: the teacher motions whose postures form the entry; `partial`:
+/// the mean level where the variance is under the threshold, `-` elsewhere). The daemon's
+/// `dictionary` reply and `buyofu dictionary --db --json` alike.
+pub fn dictionary_entries(dict: &crate::dictionary::Dictionary, parts: &[crate::part::Part]) -> Vec<Value> {
+    let m = dict.params().m;
+    let mut rows = Vec::new();
+    for &part in parts {
+        for (e, s) in dict.entries(part) {
+            rows.push(json!({
+                "part": part.name(),
+                "words": e.words().iter().map(|w| w.as_str()).collect::<Vec<_>>(),
+                "count": s.count,
+                "formed": s.formed,
+                "partial": s.partial(m, dict.threshold()).to_string(),
+            }));
+        }
+    }
+    rows
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

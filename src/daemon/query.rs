@@ -27,7 +27,8 @@ pub fn commands() -> Commands {
     c.add("search", search::search)
         .add("search.like", search::search_like)
         .add("search.key", search::search_key)
-        .add("words", search::words);
+        .add("words", search::words)
+        .add("dictionary", search::dictionary);
     c
 }
 

@@ -493,6 +493,28 @@ pub fn words(c: &Call<'_>) -> CmdResult {
     Ok(Reply::new("WORDS", fields! { "words" => words, "teacher_motions" => teachers }))
 }
 
+/// `dictionary {part?}`: the dictionary's entries (all parts, or one), with the threshold
+/// and the teacher motions counted per part.
+pub fn dictionary(c: &Call<'_>) -> CmdResult {
+    c.req.allow(&["part"])?;
+    let parts = match c.req.opt_str("part")? {
+        None => Part::ALL.to_vec(),
+        Some(p) => {
+            vec![p.parse::<Part>().map_err(|e| ProtoError::bad_argument(format!("dictionary: \"part\": {e}")))?]
+        }
+    };
+    let dict = c.ctx.catalog.dictionary(&c.ctx.store).map_err(catalog_error)?;
+    let teachers: Map<String, Value> =
+        parts.iter().map(|&p| (p.name().to_string(), Value::from(dict.teacher_count(p)))).collect();
+    Ok(Reply::new(
+        "DICTIONARY",
+        fields! {
+            "threshold" => dict.threshold(), "entries" => json::dictionary_entries(&dict, &parts),
+            "teacher_motions" => teachers,
+        },
+    ))
+}
+
 /// `dictionary.rebuild` (control socket): the dictionary rebuilt from every named motion of
 /// the takes not discarded.
 pub fn dictionary_rebuild(c: &Call<'_>) -> CmdResult {

@@ -83,7 +83,7 @@ enum Command {
     Motions(offline::MotionsArgs),
     /// Recompute every key from the raw frames with new n and m (control socket, or --db offline).
     Rekey(offline::RekeyArgs),
-    /// The motion-word dictionary: `dictionary rebuild` (daemon or --db), entries (--db).
+    /// The motion-word dictionary: its entries, or `dictionary rebuild` (daemon, or offline with --db).
     Dictionary(words::DictionaryArgs),
     /// The motion words of the teacher names, with counts (query socket, or --db offline).
     Words(words::WordsArgs),
@@ -169,10 +169,7 @@ fn run(command: Command, s: &SocketArgs) -> anyhow::Result<ExitCode> {
         Command::Dictionary(a) => match (&a.db, a.action) {
             (Some(_), _) => words::dictionary(a),
             (None, Some(words::DictionaryAction::Rebuild)) => online::dictionary_rebuild(a.json, s),
-            (None, None) => anyhow::bail!(
-                "dictionary: listing the entries needs --db DIR (offline); `buyofu dictionary rebuild` rebuilds \
-                 the daemon's dictionary"
-            ),
+            (None, None) => online::dictionary(a.part, a.json, s),
         },
         Command::Words(a) => match &a.db {
             Some(_) => words::words(a),

@@ -342,6 +342,12 @@ pub fn search(q: SearchQuery, s: &SocketArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+pub fn dictionary(part: Option<Part>, json: bool, s: &SocketArgs) -> anyhow::Result<ExitCode> {
+    let v = s.connect(Socket::Query)?.request(req("dictionary", &[("part", part.map(|p| json!(p.name())))]))?;
+    show::emit(&v, json, show::dictionary);
+    Ok(ExitCode::SUCCESS)
+}
+
 pub fn words(json: bool, s: &SocketArgs) -> anyhow::Result<ExitCode> {
     let v = s.connect(Socket::Query)?.request(req("words", &[]))?;
     show::emit(&v, json, show::words);

@@ -232,3 +232,13 @@ pub fn words(v: &Value) {
     }
     t.print();
 }
+
+/// A `DICTIONARY` reply: one line per entry, as `buyofu dictionary --db` prints them.
+pub fn dictionary(v: &Value) {
+    let mut t = Table::new(&["part", "entry", ">count", "partial"]);
+    for e in v["entries"].as_array().into_iter().flatten() {
+        let words: Vec<&str> = e["words"].as_array().into_iter().flatten().filter_map(Value::as_str).collect();
+        t.row(vec![cell(&e["part"]), words.join("+"), cell(&e["count"]), cell(&e["partial"])]);
+    }
+    t.print();
+}

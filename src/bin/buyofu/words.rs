@@ -15,13 +15,13 @@ use std::process::ExitCode;
 pub struct DictionaryArgs {
     #[command(subcommand)]
     pub action: Option<DictionaryAction>,
-    /// Database directory (offline); without it, `dictionary rebuild` goes to the daemon.
+    /// Database directory (offline); without it, the daemon answers (entries, `rebuild`).
     #[arg(long)]
     pub db: Option<PathBuf>,
     /// Rebuild the dictionary from every teacher motion (replacing the stored one).
     #[arg(long)]
     rebuild: bool,
-    /// JSON: an array of entries (--db), the daemon's reply (rebuild).
+    /// JSON: an array of entries (--db), the daemon's reply (DICTIONARY, or the rebuild's ACK).
     #[arg(long, global = true)]
     pub json: bool,
     /// Variance threshold in levels²: an element keeps its mean below it, else '-'.
@@ -29,7 +29,7 @@ pub struct DictionaryArgs {
     threshold: f64,
     /// Only this part (head, right_arm, left_arm, trunk, legs).
     #[arg(long)]
-    part: Option<Part>,
+    pub part: Option<Part>,
 }
 
 #[derive(clap::Args)]
@@ -87,18 +87,7 @@ fn dictionary_to(a: DictionaryArgs, out: &mut impl Write) -> anyhow::Result<Exit
     let parts: Vec<Part> = a.part.map_or(Part::ALL.to_vec(), |p| vec![p]);
     let m = dict.params().m;
     if a.json {
-        let mut rows = Vec::new();
-        for &part in &parts {
-            for (e, s) in dict.entries(part) {
-                rows.push(serde_json::json!({
-                    "part": part.name(),
-                    "words": e.words().iter().map(|w| w.as_str()).collect::<Vec<_>>(),
-                    "count": s.count,
-                    "formed": s.formed,
-                    "partial": s.partial(m, dict.threshold()).to_string(),
-                }));
-            }
-        }
+        let rows = buyofu::daemon::json::dictionary_entries(&dict, &parts);
         writeln!(out, "{}", serde_json::Value::Array(rows))?;
     } else {
         writeln!(out, "{:<10} {:<32} {:>6} partial", "part", "entry", "count")?;
