@@ -230,7 +230,12 @@ fn searches_through_the_daemon_are_the_librarys() {
     let after = words(&mut q);
     assert_eq!(after["age"], before["age"] + 1, "{before:?} → {after:?}");
     assert_eq!(after["uke"], before["uke"] + 1);
+    // knn's teachers follow the names: "mae geri" is taught only once the rename is done.
+    let knn_mae = json!({"cmd": "search", "name": "Mae Geri", "part": "legs", "mode": "knn", "limit": 1000});
+    q.err(knn_mae.clone(), "not_taught");
     c.ok(json!({"cmd": "name", "motion": extra, "name": "Mae Geri"}));
+    let r = q.ok(knn_mae);
+    assert!(r["hits"].as_array().unwrap().iter().any(|h| h["motion"] == extra), "{r}");
     let renamed = words(&mut q);
     assert_eq!(renamed["age"], before["age"], "{renamed:?}");
     assert_eq!((renamed["mae"], renamed["geri"]), (1, 1), "{renamed:?}");

@@ -17,14 +17,19 @@
 //! store. Motions named by range, and named motions the pipeline cuts later, are new
 //! motions: they mark the dictionary stale, and the next use catches it up
 //! ([`Dictionary::sync`]), as do discarding and purging. Searches share a read lock.
+//!
+//! **Teachers.** The named motions `knn` votes with ([`Teachers`]), read from the store on
+//! the first `knn` search and kept until a name, a named motion, a discard, a purge or a
+//! re-keying changes them (the same events that touch the dictionary), so that a `knn`
+//! search does not read every motion of the database each time.
 
 use crate::dictionary::{Dictionary, DictionaryError};
 use crate::part::Part;
-use crate::search::{Index, SearchError, Span};
+use crate::search::{Index, SearchError, Span, Teachers};
 use crate::store::{MotionId, MotionRecord, Store, TakeId, TakeState};
 use std::collections::HashSet;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Mutex, RwLock, RwLockReadGuard, RwLockWriteGuard};
+use std::sync::{Arc, Mutex, RwLock, RwLockReadGuard, RwLockWriteGuard};
 use std::time::Instant;
 
 /// What the index needs of a committed motion.
@@ -62,6 +67,8 @@ pub struct Catalog {
     dict: RwLock<Dictionary>,
     /// Named motions were added since the dictionary last caught up.
     dict_stale: AtomicBool,
+    /// The teacher motions of `knn`, while no name has changed since they were read.
+    teachers: Mutex<Option<Arc<Teachers>>>,
     threshold: f64,
 }
 
@@ -118,8 +125,35 @@ impl Catalog {
             pending: Mutex::new(Vec::new()),
             dict: RwLock::new(dict),
             dict_stale: AtomicBool::new(false),
+            teachers: Mutex::new(None),
             threshold,
         })
+    }
+
+    fn teachers_slot(&self) -> std::sync::MutexGuard<'_, Option<Arc<Teachers>>> {
+        self.teachers.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The teacher motions may have changed: read them again on the next `knn` search.
+    fn forget_teachers(&self) {
+        *self.teachers_slot() = None;
+    }
+
+    /// The named motions of the takes not discarded, as `knn`'s teachers.
+    pub fn teachers(&self, store: &Store) -> Result<Arc<Teachers>, CatalogError> {
+        if let Some(t) = self.teachers_slot().as_ref() {
+            return Ok(Arc::clone(t));
+        }
+        let mut named = Vec::new();
+        for m in store.all_motions().map_err(SearchError::from)? {
+            let m = m.map_err(SearchError::from)?;
+            if m.name.is_some() {
+                named.push(m);
+            }
+        }
+        let t = Arc::new(Teachers::of(named));
+        *self.teachers_slot() = Some(Arc::clone(&t));
+        Ok(t)
     }
 
     fn pending(&self) -> std::sync::MutexGuard<'_, Vec<Pending>> {
@@ -142,6 +176,7 @@ impl Catalog {
         }
         if recs.iter().any(|r| r.name.is_some()) {
             self.dict_stale.store(true, Ordering::Release);
+            self.forget_teachers();
         }
         self.pending().extend(recs.iter().map(|r| Pending {
             id: r.id,
@@ -172,6 +207,7 @@ impl Catalog {
             live.hidden.insert(take);
             live.index.remove_take(take)
         };
+        self.forget_teachers();
         write(&self.dict).sync(store)?;
         Ok(removed)
     }
@@ -185,6 +221,7 @@ impl Catalog {
             self.pending().clear();
             live.index = Index::from_store(store)?;
         }
+        self.forget_teachers();
         *write(&self.dict) = Dictionary::open(store, self.threshold)?;
         self.dict_stale.store(false, Ordering::Release);
         tracing::info!("search index and dictionary reloaded in {:.3} s", t.elapsed().as_secs_f64());
@@ -211,7 +248,9 @@ impl Catalog {
         uid: Option<u32>,
         ms: i64,
     ) -> Result<(), DictionaryError> {
-        write(&self.dict).name_motion(store, id, name, uid, ms)
+        let r = write(&self.dict).name_motion(store, id, name, uid, ms);
+        self.forget_teachers();
+        r
     }
 
     /// Rebuilds the dictionary from every named motion of the takes not discarded.
@@ -221,6 +260,7 @@ impl Catalog {
             *d = Dictionary::rebuild(store, self.threshold)?;
             self.dict_stale.store(false, Ordering::Release);
         }
+        self.forget_teachers();
         Ok(read(&self.dict))
     }
 }

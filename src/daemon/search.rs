@@ -27,7 +27,7 @@ use crate::generate::{self, GenerateError, UnknownWord, SUGGESTIONS};
 use crate::name::Name;
 use crate::part::Part;
 use crate::pattern::Pattern;
-use crate::search::{BodyHit, Hit, Index, Mode, SearchError, Teachers};
+use crate::search::{BodyHit, Hit, Index, Mode, SearchError};
 use crate::store::{MotionId, StoreError};
 use serde_json::{Map, Value};
 use std::collections::BTreeMap;
@@ -166,18 +166,6 @@ fn run_part(ix: &Index, part: Part, mode: Mode, pattern: &Pattern, names: &[(Str
     }
 }
 
-/// The teacher motions `knn` votes with: the named motions of the takes not discarded.
-fn teachers(c: &Call<'_>) -> Result<Teachers, ProtoError> {
-    let mut named = Vec::new();
-    for m in c.ctx.store.all_motions().map_err(store_error)? {
-        let m = m.map_err(store_error)?;
-        if m.name.is_some() {
-            named.push(m);
-        }
-    }
-    Ok(Teachers::of(named))
-}
-
 /// `knn` votes for names, so it answers only `search` by name.
 fn knn_refused(cmd: &str, mode: Mode) -> Result<(), ProtoError> {
     match mode {
@@ -200,7 +188,7 @@ fn not_taught(canon: &str, what: &str) -> ProtoError {
 
 /// A `knn` search by name: the motions (ranges) whose nearest teacher motions vote for it.
 fn search_knn(c: &Call<'_>, target: Target, canon: &str, k: usize) -> Result<Either, ProtoError> {
-    let t = teachers(c)?;
+    let t = c.ctx.catalog.teachers(&c.ctx.store).map_err(catalog_error)?;
     let live = c.ctx.catalog.index();
     match target {
         Target::Part(part) => {
