@@ -2,20 +2,10 @@
 //! and for `knn`, and its confusion matrix adds up; `--choose` sweeps a small grid on the teacher
 //! files before it reads the database. Skipped when `../shared/data` is absent.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
-
-fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("BUYOFU_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data")));
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        println!("skipping: ../shared/data not found (looked in {})", dir.display());
-        None
-    }
-}
 
 /// The first `per_name` clips of two names of a session, pointed at `data`.
 fn subset(session: u32, data: &Path, per_name: usize, out: &Path) -> PathBuf {
@@ -34,7 +24,7 @@ fn subset(session: u32, data: &Path, per_name: usize, out: &Path) -> PathBuf {
 
 #[test]
 fn eval_prints_table_one_and_the_confusion_matrix() {
-    let Some(data) = data_dir() else { return };
+    let Some(data) = common::shared_data() else { return };
     let dir = tempfile::tempdir().unwrap();
     let (t1, t2, db) =
         (subset(1, &data, 2, dir.path()), subset(2, &data, 2, dir.path()), subset(3, &data, 2, dir.path()));
@@ -85,7 +75,7 @@ fn eval_prints_table_one_and_the_confusion_matrix() {
 /// fails only after the whole sweep (the choice never reads it).
 #[test]
 fn eval_choose_picks_on_the_teachers_then_evaluates_the_database() {
-    let Some(data) = data_dir() else { return };
+    let Some(data) = common::shared_data() else { return };
     let dir = tempfile::tempdir().unwrap();
     let (t1, t2, db) =
         (subset(1, &data, 2, dir.path()), subset(2, &data, 2, dir.path()), subset(3, &data, 2, dir.path()));

@@ -4,24 +4,14 @@
 //! forward in the rest pose. Skips (with a message) when the data folder is absent; the
 //! environment variable `BUYOFU_DATA` points elsewhere (e.g. from a worktree).
 
+mod common;
+
 use buyofu::frame::Pose;
 use buyofu::mocap::asf::AsfSkeleton;
 use buyofu::mocap::rig::Profile;
 use buyofu::mocap::{bvh, Clip, FileAxes, ReadOptions, SiteRig};
 use buyofu::site::Site;
 use std::path::{Path, PathBuf};
-
-fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("BUYOFU_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data")));
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        println!("skipping: ../shared/data not found (looked in {})", dir.display());
-        None
-    }
-}
 
 /// Files under `dir` ending in `.ext`, sorted.
 fn files(dir: &Path, ext: &str) -> Vec<PathBuf> {
@@ -147,7 +137,7 @@ fn report(kind: &str, summaries: &[Summary]) {
 
 #[test]
 fn mocap_every_bvh_file_reads_and_stands() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = common::shared_data() else { return };
     let all = files(&dir, "bvh");
     assert!(!all.is_empty(), "no BVH files under {}", dir.display());
     let (mut shorin, mut kata) = (Vec::new(), Vec::new());
@@ -181,7 +171,7 @@ fn mocap_every_bvh_file_reads_and_stands() {
 
 #[test]
 fn mocap_every_amc_file_reads_and_stands() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = common::shared_data() else { return };
     let asf_path = dir.join("cmu-135-asfamc/135.asf");
     let skeleton = AsfSkeleton::read(&asf_path, ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
     let all = files(&dir, "amc");
@@ -201,7 +191,7 @@ fn mocap_every_amc_file_reads_and_stands() {
 /// math agree with them.
 #[test]
 fn mocap_cmu_kicks_lift_the_labelled_foot() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = common::shared_data() else { return };
     let events = std::fs::read_to_string(dir.join("cmu-135-asfamc/DERIVED_kick_events.tsv")).expect("events");
     let skeleton =
         AsfSkeleton::read(dir.join("cmu-135-asfamc/135.asf"), ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
@@ -235,7 +225,7 @@ fn mocap_cmu_kicks_lift_the_labelled_foot() {
 
 #[test]
 fn mocap_truncated_copies_name_file_and_line() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = common::shared_data() else { return };
     let tmp = tempfile::tempdir().expect("tempdir");
 
     let bvh_src = dir.join("hachaj-shorinryu-techniques/ShoriunRiu_1/age_uke_left/sample0.bvh");
@@ -267,7 +257,7 @@ fn mocap_truncated_copies_name_file_and_line() {
 
 #[test]
 fn mocap_real_clip_survives_a_bvh_round_trip() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = common::shared_data() else { return };
     let path = dir.join("hachaj-rmocap/heian.nidan.bvh");
     let clip = bvh::read(&path).unwrap_or_else(|e| panic!("{e}"));
     let tmp = tempfile::tempdir().expect("tempdir");

@@ -84,13 +84,16 @@ pub fn angle_between(a: glam::Quat, b: glam::Quat) -> f32 {
     2.0 * glam::Vec3::new(d.x, d.y, d.z).length().atan2(d.w.abs())
 }
 
-/// Where the data folder is, or `None` with a printed skip line.
+/// Where the data folder is (`$BUYOFU_DATA`, else `../shared/data`), or `None` with a
+/// printed skip line.
 pub fn shared_data() -> Option<std::path::PathBuf> {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
+    let p = std::env::var_os("BUYOFU_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
     if p.is_dir() {
         Some(p)
     } else {
-        println!("skipping: ../shared/data not found");
+        println!("skipping: ../shared/data not found (looked in {})", p.display());
         None
     }
 }
