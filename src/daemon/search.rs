@@ -27,10 +27,11 @@ use crate::generate::{self, GenerateError, UnknownWord, SUGGESTIONS};
 use crate::name::Name;
 use crate::part::Part;
 use crate::pattern::Pattern;
-use crate::search::{BodyHit, Hit, Index, Mode, SearchError};
-use crate::store::{MotionId, StoreError};
+use crate::search::{BodyHit, Hit, Index, Mode, SearchError, Teachers};
+use crate::store::{MotionId, Store, StoreError};
 use serde_json::{Map, Value};
 use std::collections::BTreeMap;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// The name under which a given key competes with the teacher names in `nearest` mode (a
@@ -39,7 +40,7 @@ const GIVEN: &str = "\u{0}given key";
 
 /// What a search looks at.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Target {
+pub enum Target {
     Part(Part),
     Body,
 }
@@ -52,6 +53,25 @@ struct Common {
     target: Option<Target>,
     mode: Mode,
     limit: usize,
+}
+
+/// What a search reads: the store (for the hits' records), the index, the dictionary and,
+/// for `knn`, the teacher motions (asked for only then). The daemon fills it from its
+/// catalog, `buyofu search --db` from the database itself, so both answer alike.
+pub struct Source<'a> {
+    pub store: &'a Store,
+    pub index: &'a Index,
+    pub dict: &'a Dictionary,
+    pub teachers: &'a dyn Fn() -> Result<Arc<Teachers>, ProtoError>,
+}
+
+/// Runs `f` on the daemon's catalog: the index and dictionary read-locked for the search.
+fn with_source(c: &Call<'_>, f: impl FnOnce(&Source<'_>) -> CmdResult) -> CmdResult {
+    let store = &c.ctx.store;
+    let live = c.ctx.catalog.index();
+    let dict = c.ctx.catalog.dictionary(store).map_err(catalog_error)?;
+    let teachers = || c.ctx.catalog.teachers(store).map_err(catalog_error);
+    f(&Source { store, index: &live.index, dict: &dict, teachers: &teachers })
 }
 
 fn common(c: &Call<'_>) -> Result<Common, ProtoError> {
@@ -187,24 +207,24 @@ fn not_taught(canon: &str, what: &str) -> ProtoError {
 }
 
 /// A `knn` search by name: the motions (ranges) whose nearest teacher motions vote for it.
-fn search_knn(c: &Call<'_>, target: Target, canon: &str, k: usize) -> Result<Either, ProtoError> {
-    let t = c.ctx.catalog.teachers(&c.ctx.store).map_err(catalog_error)?;
-    let live = c.ctx.catalog.index();
+fn search_knn(src: &Source<'_>, target: Target, canon: &str, k: usize) -> Result<Either, ProtoError> {
+    let t = (src.teachers)()?;
+    let ix = src.index;
     match target {
         Target::Part(part) => {
             if !t.teaches(part, canon) {
                 return Err(not_taught(canon, &format!("{part} motion")));
             }
-            live.index.search_knn(part, canon, t.part(part), k).map(Either::Part)
+            ix.search_knn(part, canon, t.part(part), k).map(Either::Part)
         }
         Target::Body => {
-            if live.index.shared_ranges() == 0 {
+            if ix.shared_ranges() == 0 {
                 return Err(search_error("search", SearchError::NoSharedRanges));
             }
             if !t.teaches_body(canon) {
                 return Err(not_taught(canon, "range of all five parts"));
             }
-            live.index.search_body_knn(canon, t.bodies(), k).map(Either::Body)
+            ix.search_body_knn(canon, t.bodies(), k).map(Either::Body)
         }
     }
     .map_err(|e| search_error("search", e))
@@ -236,7 +256,7 @@ fn head(name: Option<String>, like: Option<MotionId>) -> Map<String, Value> {
 
 /// The `SEARCH` reply of a part search, after the `head` members.
 fn part_reply(
-    c: &Call<'_>,
+    store: &Store,
     mut f: Map<String, Value>,
     part: Part,
     mode: Mode,
@@ -244,7 +264,6 @@ fn part_reply(
     hits: &[Hit],
     limit: usize,
 ) -> CmdResult {
-    let store = &c.ctx.store;
     let mut out = Vec::with_capacity(hits.len().min(limit));
     for h in hits.iter().take(limit) {
         // A motion purged since the search read the index is simply left out.
@@ -261,14 +280,13 @@ fn part_reply(
 
 /// The `SEARCH` reply of a body search, after the `head` members.
 fn body_reply(
-    c: &Call<'_>,
+    store: &Store,
     mut f: Map<String, Value>,
     mode: Mode,
     query: &BodyQuery,
     hits: &[BodyHit],
     limit: usize,
 ) -> CmdResult {
-    let store = &c.ctx.store;
     let mut out = Vec::with_capacity(hits.len().min(limit));
     for h in hits.iter().take(limit) {
         let mut names = Vec::with_capacity(h.motions.len());
@@ -296,59 +314,55 @@ pub fn search(c: &Call<'_>) -> CmdResult {
     c.req.allow(&["name", "part", "mode", "limit"])?;
     let text = c.req.str("name")?;
     let Common { target, mode, limit } = common(c)?;
-    let store = &c.ctx.store;
-    let dict = c.ctx.catalog.dictionary(store).map_err(catalog_error)?;
+    with_source(c, |src| by_name(src, text, target.unwrap_or(Target::Body), mode, limit))
+}
+
+/// A search by name (`search`), on any [`Source`].
+pub fn by_name(src: &Source<'_>, text: &str, target: Target, mode: Mode, limit: usize) -> CmdResult {
+    let dict = src.dict;
     let name = dict.parse_name(text).map_err(|e| ProtoError::bad_argument(format!("search: \"name\": {e}")))?;
     let canon = name.to_string();
     let nearest = matches!(mode, Mode::Nearest { .. });
     if let Mode::Knn(k) = mode {
         // The reply still shows the key the words generate, where they do.
-        let target = target.unwrap_or(Target::Body);
         let keys: Vec<(Part, Pattern)> =
-            Part::ALL.iter().filter_map(|&p| generate::generate(&name, p, &dict).ok().map(|k| (p, k))).collect();
-        drop(dict);
-        return match search_knn(c, target, &canon, k)? {
+            Part::ALL.iter().filter_map(|&p| generate::generate(&name, p, dict).ok().map(|k| (p, k))).collect();
+        return match search_knn(src, target, &canon, k)? {
             Either::Part(hits) => {
                 let Target::Part(part) = target else { unreachable!("part hits come from a part search") };
                 let key = keys.into_iter().find(|(p, _)| *p == part).map(|(_, k)| k);
-                let key = key.unwrap_or_else(|| {
-                    Pattern::new(vec![None; c.ctx.catalog.index().index.key_len(part).unwrap_or(0)])
-                });
-                part_reply(c, head(Some(canon), None), part, mode, &key, &hits, limit)
+                let key = key.unwrap_or_else(|| Pattern::new(vec![None; src.index.key_len(part).unwrap_or(0)]));
+                part_reply(src.store, head(Some(canon), None), part, mode, &key, &hits, limit)
             }
-            Either::Body(hits) => body_reply(c, head(Some(canon), None), mode, &keys, &hits, limit),
+            Either::Body(hits) => body_reply(src.store, head(Some(canon), None), mode, &keys, &hits, limit),
         };
     }
-    match target.unwrap_or(Target::Body) {
+    match target {
         Target::Part(part) => {
-            let pattern = generate::generate(&name, part, &dict).map_err(|e| generate_error(e, &dict))?;
-            let names = if nearest { part_names(&dict, part, (canon.clone(), pattern.clone())) } else { Vec::new() };
-            drop(dict);
-            let hits = run_part(&c.ctx.catalog.index().index, part, mode, &pattern, &names)
-                .map_err(|e| search_error("search", e))?;
-            part_reply(c, head(Some(canon), None), part, mode, &pattern, &hits, limit)
+            let pattern = generate::generate(&name, part, dict).map_err(|e| generate_error(e, dict))?;
+            let names = if nearest { part_names(dict, part, (canon.clone(), pattern.clone())) } else { Vec::new() };
+            let hits = run_part(src.index, part, mode, &pattern, &names).map_err(|e| search_error("search", e))?;
+            part_reply(src.store, head(Some(canon), None), part, mode, &pattern, &hits, limit)
         }
         Target::Body => {
             // Before the words: without shared ranges no name could find anything.
-            if c.ctx.catalog.index().index.shared_ranges() == 0 {
+            if src.index.shared_ranges() == 0 {
                 return Err(search_error("search", SearchError::NoSharedRanges));
             }
             let mut query = Vec::new();
             let mut why = Vec::new();
             for p in Part::ALL {
-                match generate::generate(&name, p, &dict) {
+                match generate::generate(&name, p, dict) {
                     Ok(pat) => query.push((p, pat)),
                     Err(e) => why.push(e),
                 }
             }
             if query.is_empty() {
-                return Err(body_generate_error(&name, &dict, why));
+                return Err(body_generate_error(&name, dict, why));
             }
-            let names = if nearest { body_names(&dict, (canon.clone(), query.clone())) } else { Vec::new() };
-            drop(dict);
-            let hits =
-                run_body(&c.ctx.catalog.index().index, mode, &query, &names).map_err(|e| search_error("search", e))?;
-            body_reply(c, head(Some(canon), None), mode, &query, &hits, limit)
+            let names = if nearest { body_names(dict, (canon.clone(), query.clone())) } else { Vec::new() };
+            let hits = run_body(src.index, mode, &query, &names).map_err(|e| search_error("search", e))?;
+            body_reply(src.store, head(Some(canon), None), mode, &query, &hits, limit)
         }
     }
 }
@@ -359,7 +373,6 @@ pub fn search_key(c: &Call<'_>) -> CmdResult {
     c.req.allow(&["key", "part", "mode", "limit"])?;
     let text = c.req.str("key")?;
     let Common { target, mode, limit } = common(c)?;
-    knn_refused("search.key", mode)?;
     let part = match target {
         Some(Target::Part(p)) => p,
         None => {
@@ -371,21 +384,24 @@ pub fn search_key(c: &Call<'_>) -> CmdResult {
             ))
         }
     };
-    let params = c.ctx.catalog.index().index.params();
-    let pattern =
-        Pattern::parse(text, params).map_err(|e| ProtoError::bad_argument(format!("search.key: \"key\": {e}")))?;
+    with_source(c, |src| by_key(src, text, part, mode, limit))
+}
+
+/// A search by a key given as text (`search.key`), on any [`Source`].
+pub fn by_key(src: &Source<'_>, text: &str, part: Part, mode: Mode, limit: usize) -> CmdResult {
+    knn_refused("search.key", mode)?;
+    let pattern = Pattern::parse(text, src.index.params())
+        .map_err(|e| ProtoError::bad_argument(format!("search.key: \"key\": {e}")))?;
     if pattern.is_blank() {
         return Err(ProtoError::new(Code::BlankKey, "search.key: the key is all '-': it says nothing to compare"));
     }
     let names = if let Mode::Nearest { .. } = mode {
-        let dict = c.ctx.catalog.dictionary(&c.ctx.store).map_err(catalog_error)?;
-        part_names(&dict, part, (GIVEN.to_string(), pattern.clone()))
+        part_names(src.dict, part, (GIVEN.to_string(), pattern.clone()))
     } else {
         Vec::new()
     };
-    let hits = run_part(&c.ctx.catalog.index().index, part, mode, &pattern, &names)
-        .map_err(|e| search_error("search.key", e))?;
-    part_reply(c, head(None, None), part, mode, &pattern, &hits, limit)
+    let hits = run_part(src.index, part, mode, &pattern, &names).map_err(|e| search_error("search.key", e))?;
+    part_reply(src.store, head(None, None), part, mode, &pattern, &hits, limit)
 }
 
 /// `search.like {motion, part?, mode?, limit?}`: search by example, the motions (or, with
@@ -394,10 +410,16 @@ pub fn search_like(c: &Call<'_>) -> CmdResult {
     c.req.allow(&["motion", "part", "mode", "limit"])?;
     let id = MotionId(c.req.u64("motion")?);
     let Common { target, mode, limit } = common(c)?;
+    with_source(c, |src| like(src, id, target, mode, limit))
+}
+
+/// A search by example (`search.like`), on any [`Source`]; `target` defaults to the
+/// motion's part.
+pub fn like(src: &Source<'_>, id: MotionId, target: Option<Target>, mode: Mode, limit: usize) -> CmdResult {
     knn_refused("search.like", mode)?;
-    let store = &c.ctx.store;
+    let store = src.store;
     let rec = store.motion(id).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoMotion(id)))?;
-    if !c.ctx.catalog.index().index.contains(id) {
+    if !src.index.contains(id) {
         return Err(ProtoError::new(
             Code::NoSuchMotion,
             format!("search.like: motion {id} is in take {}, which is discarded: hidden from search", rec.take),
@@ -412,20 +434,17 @@ pub fn search_like(c: &Call<'_>) -> CmdResult {
         Target::Part(part) => {
             let pattern = Pattern::of_key(&rec.key);
             let hits = if nearest {
-                let names = {
-                    let dict = c.ctx.catalog.dictionary(store).map_err(catalog_error)?;
-                    part_names(&dict, part, (GIVEN.to_string(), pattern.clone()))
-                };
-                let mut hits = run_part(&c.ctx.catalog.index().index, part, mode, &pattern, &names);
+                let names = part_names(src.dict, part, (GIVEN.to_string(), pattern.clone()));
+                let mut hits = run_part(src.index, part, mode, &pattern, &names);
                 if let Ok(h) = &mut hits {
                     h.retain(|h| h.id != id);
                 }
                 hits
             } else {
-                c.ctx.catalog.index().index.by_example(id, mode)
+                src.index.by_example(id, mode)
             }
             .map_err(|e| search_error("search.like", e))?;
-            part_reply(c, head(rec.name.clone(), Some(id)), part, mode, &pattern, &hits, limit)
+            part_reply(store, head(rec.name.clone(), Some(id)), part, mode, &pattern, &hits, limit)
         }
         Target::Body => {
             let span = (rec.take, rec.start, rec.end);
@@ -436,7 +455,7 @@ pub fn search_like(c: &Call<'_>) -> CmdResult {
                     *s = Some((m.id, Pattern::of_key(&m.key)));
                 }
             }
-            if c.ctx.catalog.index().index.shared_ranges() == 0 {
+            if src.index.shared_ranges() == 0 {
                 return Err(search_error("search.like", SearchError::NoSharedRanges));
             }
             let query: BodyQuery =
@@ -448,24 +467,18 @@ pub fn search_like(c: &Call<'_>) -> CmdResult {
                     rec.start, rec.end, rec.take
                 )));
             }
-            let names = if nearest {
-                let dict = c.ctx.catalog.dictionary(store).map_err(catalog_error)?;
-                body_names(&dict, (GIVEN.to_string(), query.clone()))
-            } else {
-                Vec::new()
-            };
+            let names = if nearest { body_names(src.dict, (GIVEN.to_string(), query.clone())) } else { Vec::new() };
             // The range itself is left out: ask ranked for one more.
             let ask = match mode {
                 Mode::Ranked(k) => Mode::Ranked(k.saturating_add(1)),
                 m => m,
             };
-            let mut hits = run_body(&c.ctx.catalog.index().index, ask, &query, &names)
-                .map_err(|e| search_error("search.like", e))?;
+            let mut hits = run_body(src.index, ask, &query, &names).map_err(|e| search_error("search.like", e))?;
             hits.retain(|h| (h.span.take, h.span.start, h.span.end) != span);
             if let Mode::Ranked(k) = mode {
                 hits.truncate(k);
             }
-            body_reply(c, head(rec.name.clone(), Some(id)), mode, &query, &hits, limit)
+            body_reply(store, head(rec.name.clone(), Some(id)), mode, &query, &hits, limit)
         }
     }
 }

@@ -487,13 +487,9 @@ fn offline_search(store: &buyofu::store::Store, name: &str, part: Part, mode: &s
         limit: Some(usize::MAX),
         json: true,
     };
-    crate::search::search(store, &q).map_err(|e| {
-        let code = match e.downcast_ref::<buyofu::generate::GenerateError>() {
-            Some(buyofu::generate::GenerateError::UnknownWords { .. }) => "unknown_word",
-            Some(buyofu::generate::GenerateError::Blank { .. }) => "blank_key",
-            _ => "internal",
-        };
-        ClientError::Refused { code: code.into(), message: format!("{e:#}") }
+    crate::search::search(store, &q).map_err(|e| match e.downcast_ref::<buyofu::daemon::protocol::ProtoError>() {
+        Some(p) => ClientError::Refused { code: p.code.as_str().into(), message: p.message.clone() },
+        None => ClientError::Refused { code: "internal".into(), message: format!("{e:#}") },
     })
 }
 

@@ -103,7 +103,7 @@ struct SearchArgs {
     /// A part (head, right_arm, left_arm, trunk, legs) or body.
     #[arg(long)]
     part: Option<String>,
-    /// exact, within:K, ranked:K, nearest[:R] or knn[:K] (default nearest; by example ranked:10).
+    /// exact, within:K, ranked:K, nearest[:R] (the default) or knn[:K].
     #[arg(long)]
     mode: Option<String>,
     /// Search by example: the motions nearest to this motion's key.
