@@ -386,8 +386,7 @@ fn searches_through_the_daemon_are_the_librarys() {
     let ix = Index::from_store(&store).unwrap();
     let dict = Dictionary::from_store(&store, DEFAULT_THRESHOLD).unwrap();
     let stored = Dictionary::open(&store, DEFAULT_THRESHOLD).unwrap();
-    let named: Vec<_> = store.all_motions().unwrap().map(Result::unwrap).filter(|m| m.name.is_some()).collect();
-    let teachers = Teachers::of(named);
+    let teachers = Teachers::from_store(&store).unwrap();
     let vocab = |d: &Dictionary| d.vocabulary().iter().map(|(w, n)| (w.to_string(), n)).collect::<BTreeMap<_, _>>();
     assert_eq!(final_words, vocab(&dict), "the daemon's incremental dictionary is not the rebuilt one");
     assert_eq!(vocab(&stored), vocab(&dict));

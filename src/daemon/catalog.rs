@@ -144,14 +144,7 @@ impl Catalog {
         if let Some(t) = self.teachers_slot().as_ref() {
             return Ok(Arc::clone(t));
         }
-        let mut named = Vec::new();
-        for m in store.all_motions().map_err(SearchError::from)? {
-            let m = m.map_err(SearchError::from)?;
-            if m.name.is_some() {
-                named.push(m);
-            }
-        }
-        let t = Arc::new(Teachers::of(named));
+        let t = Arc::new(Teachers::from_store(store).map_err(SearchError::from)?);
         *self.teachers_slot() = Some(Arc::clone(&t));
         Ok(t)
     }

@@ -5,7 +5,7 @@
 use crate::name::Name;
 use crate::part::Part;
 use crate::pattern::Pattern;
-use crate::store::MotionRecord;
+use crate::store::{MotionRecord, Store, StoreError};
 use std::borrow::Borrow;
 use std::collections::BTreeMap;
 
@@ -49,6 +49,18 @@ impl Teachers {
             }
         }
         t
+    }
+
+    /// The teachers of a database: the named motions of its takes not discarded.
+    pub fn from_store(store: &Store) -> Result<Teachers, StoreError> {
+        let mut named = Vec::new();
+        for m in store.all_motions()? {
+            let m = m?;
+            if m.name.is_some() {
+                named.push(m);
+            }
+        }
+        Ok(Teachers::of(named))
     }
 
     /// One part's teachers: (canonical name, key as pattern).

@@ -26,18 +26,6 @@ pub fn run(db: &Path, q: SearchQuery) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The named motions of the takes not discarded.
-fn teachers(store: &Store) -> Result<Arc<Teachers>, ProtoError> {
-    let mut named = Vec::new();
-    for m in store.all_motions().map_err(ProtoError::internal)? {
-        let m = m.map_err(ProtoError::internal)?;
-        if m.name.is_some() {
-            named.push(m);
-        }
-    }
-    Ok(Arc::new(Teachers::of(named)))
-}
-
 /// The `SEARCH` object for a query; a refusal is a [`ProtoError`] (downcast to tell codes).
 pub fn search(store: &Store, q: &SearchQuery) -> anyhow::Result<Value> {
     let target = match q.part.as_deref() {
@@ -49,7 +37,7 @@ pub fn search(store: &Store, q: &SearchQuery) -> anyhow::Result<Value> {
     let limit = q.limit.unwrap_or(DEFAULT_LIMIT);
     let index = Index::from_store(store).context("building the search index")?;
     let dict = Dictionary::open(store, DEFAULT_THRESHOLD).context("opening the motion-word dictionary")?;
-    let teachers = || teachers(store);
+    let teachers = || Teachers::from_store(store).map(Arc::new).map_err(ProtoError::internal);
     let src = Source { store, index: &index, dict: &dict, teachers: &teachers };
     let reply = match (q.like, &q.key, &q.name) {
         (Some(id), _, _) => daemon_search::like(&src, MotionId(id), target, mode, limit),
