@@ -498,7 +498,7 @@ fn by_hand(mode: &str) -> String {
     format!(
         "By hand (a simulator per actor on a pty, buyofud on it, buyofu in another terminal):
   buyofu-sim --actors 3 --tempo 4 --write-bvh kata.bvh --truth truth.tsv --frames 0
-  buyofud --port /tmp/tty --protocol flock --db /tmp/db --run-dir /tmp/run   # [pipeline] boundaries = \"detected\"
+  buyofud --config buyofu.toml   # the demo's own: [pipeline] boundaries = \"detected\", its key (--keep DIR keeps it)
   export BUYOFU_RUN_DIR=/tmp/run
   buyofu take start --actor A1 --label kata
   buyofu-sim --source kata-a0.bvh --still 2 --max --rate 30 --link /tmp/tty &
