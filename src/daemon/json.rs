@@ -191,22 +191,16 @@ pub fn frame_value(live: &LiveFrame, kind: Kind, sites: &SiteMap) -> Value {
 
 /// Raw stored frames as an array of `{"seq":…,"sensors":[…]}` (for `motion`).
 pub fn raw_frames_value(frames: &[(u64, Frame)], sites: &SiteMap) -> Value {
-    let mut s = String::with_capacity(frames.len() * 1600 + 2);
-    s.push('[');
-    for (i, (seq, f)) in frames.iter().enumerate() {
-        if i > 0 {
-            s.push(',');
-        }
-        let _ = write!(s, "{{\"seq\":{seq},\"sensors\":");
-        write_raw(&mut s, f, sites);
-        s.push('}');
-    }
-    s.push(']');
-    serde_json::from_str(&s).unwrap_or(Value::Null)
+    frames_value(frames, |s, f| write_raw(s, f, sites))
 }
 
 /// Standardized frames as an array of `{"seq":…,"sensors":[…]}`.
 pub fn std_frames_value(frames: &[(u64, StdFrame)], sites: &SiteMap) -> Value {
+    frames_value(frames, |s, f| write_std(s, f, sites))
+}
+
+/// Frames as an array of `{"seq":…,"sensors":…}`, each frame's sensors written by `write`.
+fn frames_value<F>(frames: &[(u64, F)], write: impl Fn(&mut String, &F)) -> Value {
     let mut s = String::with_capacity(frames.len() * 1600 + 2);
     s.push('[');
     for (i, (seq, f)) in frames.iter().enumerate() {
@@ -214,7 +208,7 @@ pub fn std_frames_value(frames: &[(u64, StdFrame)], sites: &SiteMap) -> Value {
             s.push(',');
         }
         let _ = write!(s, "{{\"seq\":{seq},\"sensors\":");
-        write_std(&mut s, f, sites);
+        write(&mut s, f);
         s.push('}');
     }
     s.push(']');
