@@ -23,14 +23,20 @@ fn watch_frames(w: &mut Client, take: u64, d: Duration) -> Vec<(u64, Value)> {
     out
 }
 
-#[test]
-fn sigkill_during_a_take_keeps_every_flushed_frame() {
-    let mut rig = Rig::start(RigOptions::default());
+/// A daemon with A1 calibrated and take 1 open, a control client and a raw-frame watcher.
+fn take_under_watch() -> (Rig, Client, Client) {
+    let rig = Rig::start(RigOptions::default());
     let mut c = rig.control();
     let mut w = rig.query();
     w.ok(json!({"cmd": "watch", "frames": "raw", "motions": false}));
     calibrate(&mut c, "A1");
     c.ok(json!({"cmd": "take.start", "actor": "A1"}));
+    (rig, c, w)
+}
+
+#[test]
+fn sigkill_during_a_take_keeps_every_flushed_frame() {
+    let (mut rig, mut c, mut w) = take_under_watch();
     let mut seen = watch_frames(&mut w, 1, Duration::from_millis(1000));
     let flushed = c.ok(json!({"cmd": "flush"}))["frames"].as_u64().unwrap();
     seen.extend(watch_frames(&mut w, 1, Duration::from_millis(700)));
@@ -79,12 +85,7 @@ fn sigkill_during_a_take_keeps_every_flushed_frame() {
 
 #[test]
 fn sigterm_closes_the_open_take_cleanly() {
-    let mut rig = Rig::start(RigOptions::default());
-    let mut c = rig.control();
-    let mut w = rig.query();
-    w.ok(json!({"cmd": "watch", "frames": "raw", "motions": false}));
-    calibrate(&mut c, "A1");
-    c.ok(json!({"cmd": "take.start", "actor": "A1"}));
+    let (mut rig, mut c, mut w) = take_under_watch();
     let mut seen = watch_frames(&mut w, 1, Duration::from_millis(600));
     let mark = c.ok(json!({"cmd": "mark"}))["seq"].as_u64().unwrap();
     seen.extend(watch_frames(&mut w, 1, Duration::from_millis(400)));
