@@ -144,25 +144,12 @@ pub fn average(patterns: &[Pattern], params: KeyParams) -> Option<Pattern> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::key::Key;
-    use crate::store::{BoundarySource, MotionId, MotionRecord, TakeId};
+    use crate::store::MotionRecord;
 
     const P: KeyParams = KeyParams { n: 5, m: 5 };
 
     fn motion(id: u64, part: Part, name: &str, key: &str) -> MotionRecord {
-        MotionRecord {
-            id: MotionId(id),
-            take: TakeId(1),
-            part,
-            start: 0,
-            end: 10,
-            source: BoundarySource::Label,
-            key: Key::parse(key, P).unwrap(),
-            values: Vec::new(),
-            name: Some(name.to_string()),
-            named_by: None,
-            named_ms: None,
-        }
+        MotionRecord::for_test(id, 1, part, (0, 10), key, P, Some(name))
     }
 
     fn pat(s: &str) -> Pattern {

@@ -17,19 +17,7 @@ fn pair(a: &str, b: &str) -> Entry {
 }
 
 fn motion(id: u64, part: Part, name: Option<&str>, key: &str) -> MotionRecord {
-    MotionRecord {
-        id: MotionId(id),
-        take: TakeId(1),
-        part,
-        start: 0,
-        end: 10,
-        source: BoundarySource::Label,
-        key: Key::parse(key, P).unwrap(),
-        values: Vec::new(),
-        name: name.map(str::to_string),
-        named_by: None,
-        named_ms: None,
-    }
+    MotionRecord::for_test(id, 1, part, (0, 10), key, P, name)
 }
 
 /// A key whose every element is `l` except element `e`, which is `at`.

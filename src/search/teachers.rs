@@ -87,23 +87,10 @@ impl Teachers {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::key::{Key, KeyParams};
-    use crate::store::{BoundarySource, MotionId, TakeId};
+    use crate::key::KeyParams;
 
     fn rec(id: u64, part: Part, start: u64, name: Option<&str>) -> MotionRecord {
-        MotionRecord {
-            id: MotionId(id),
-            take: TakeId(1),
-            part,
-            start,
-            end: start + 10,
-            source: BoundarySource::Label,
-            key: Key::parse(&"ABCDE".repeat(6), KeyParams::new(5, 5).unwrap()).unwrap(),
-            values: Vec::new(),
-            name: name.map(str::to_string),
-            named_by: None,
-            named_ms: None,
-        }
+        MotionRecord::for_test(id, 1, part, (start, start + 10), &"ABCDE".repeat(6), KeyParams { n: 5, m: 5 }, name)
     }
 
     #[test]

@@ -11,19 +11,7 @@ use std::collections::{BTreeMap, HashMap};
 const P: KeyParams = KeyParams { n: 5, m: 5 };
 
 fn rec(id: u64, part: Part, take: u64, start: u64, key: &str) -> MotionRecord {
-    MotionRecord {
-        id: MotionId(id),
-        take: TakeId(take),
-        part,
-        start,
-        end: start + 30,
-        source: BoundarySource::Label,
-        key: Key::parse(key, P).unwrap(),
-        values: Vec::new(),
-        name: None,
-        named_by: None,
-        named_ms: None,
-    }
+    MotionRecord::for_test(id, take, part, (start, start + 30), key, P, None)
 }
 
 fn pat(s: &str) -> Pattern {

@@ -64,6 +64,35 @@ pub struct MotionRecord {
     pub named_ms: Option<i64>,
 }
 
+#[cfg(test)]
+impl MotionRecord {
+    /// A motion for unit tests: labelled boundaries, frames `start..end` of `take`, the key
+    /// parsed with `params`, a name if given.
+    pub(crate) fn for_test(
+        id: u64,
+        take: u64,
+        part: Part,
+        (start, end): (u64, u64),
+        key: &str,
+        params: crate::key::KeyParams,
+        name: Option<&str>,
+    ) -> MotionRecord {
+        MotionRecord {
+            id: MotionId(id),
+            take: TakeId(take),
+            part,
+            start,
+            end,
+            source: BoundarySource::Label,
+            key: Key::parse(key, params).expect("a test key"),
+            values: Vec::new(),
+            name: name.map(str::to_string),
+            named_by: None,
+            named_ms: None,
+        }
+    }
+}
+
 /// A motion to add: everything but the id.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NewMotion {
