@@ -140,6 +140,12 @@ pub enum NameError {
 }
 
 impl Name {
+    /// The canonical text of a stored name (how motions of one name are grouped, whatever
+    /// its spelling); text that does not parse as a name stands as written.
+    pub fn canonical(text: &str) -> String {
+        Name::parse(text, None).map(|n| n.to_string()).unwrap_or_else(|_| text.to_string())
+    }
+
     /// Parses `Start Posture > End Posture` (or one posture, which is then both). Words are
     /// split as the module documentation says; with a vocabulary, unknown letter runs are
     /// split into known words where they can be.

@@ -164,7 +164,7 @@ pub fn prepare(
     let params = cfg.key_params().map_err(|e| EvalError::Setup(e.to_string()))?;
     let all: Vec<MotionRecord> = store.all_motions()?.collect::<Result<_, _>>()?;
     let dict = Dictionary::build(all.iter().filter(|m| m.name.is_some()), params, threshold);
-    let canon = |n: &str| Name::parse(n, None).map(|n| n.to_string()).unwrap_or_else(|_| n.to_string());
+    let canon = Name::canonical;
     let mut rows_by_span: HashMap<(u64, u64, u64), Vec<&CutRow>> = HashMap::new();
     for r in &truth_rows {
         rows_by_span.entry((r.take.0, r.start, r.end)).or_default().push(r);

@@ -19,11 +19,6 @@ pub struct Teachers {
 /// Per part, the motion standing for a range: (id, canonical name, key).
 type Standing = [Option<(u64, String, Pattern)>; 5];
 
-/// A name's canonical text; a stored name that no longer parses stands as written.
-fn canon(text: &str) -> String {
-    Name::parse(text, None).map(|n| n.to_string()).unwrap_or_else(|_| text.to_string())
-}
-
 impl Teachers {
     /// The teachers among `motions`: those with a name. A range is a body teacher when all
     /// five parts have a motion there and all of them carry the same name; where a part has
@@ -33,7 +28,7 @@ impl Teachers {
         let mut by_range: BTreeMap<(u64, u64, u64), Standing> = BTreeMap::new();
         for r in motions {
             let m = r.borrow();
-            let Some(name) = m.name.as_deref().map(canon) else { continue };
+            let Some(name) = m.name.as_deref().map(Name::canonical) else { continue };
             let pattern = Pattern::of_key(&m.key);
             t.parts[m.part.index()].push((name.clone(), pattern.clone()));
             let slot = &mut by_range.entry((m.take.0, m.start, m.end)).or_default()[m.part.index()];
