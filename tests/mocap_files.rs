@@ -45,7 +45,7 @@ fn at(out: &[Pose; 15], s: Site) -> glam::Vec3 {
 }
 
 /// The plausibility checks of one clip; panics naming the file.
-fn check(name: &str, clip: &Clip, profile: Profile) -> Summary {
+fn check(name: &str, clip: &Clip, profile: Profile, stature_range: (f32, f32), head_over_waist: f32) -> Summary {
     assert!(clip.frames() > 0, "{name}: no frames");
     assert!((24.0..=240.0).contains(&clip.fps), "{name}: fps {}", clip.fps);
     let rig = SiteRig::detect(&clip.skeleton).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -61,7 +61,7 @@ fn check(name: &str, clip: &Clip, profile: Profile) -> Summary {
     let top = (0..s.len()).filter(|&j| s.is_ancestor(head, j)).map(|j| joints[j].pos.z).fold(f32::INFINITY, f32::min);
     let bottom = joints.iter().map(|p| p.pos.z).fold(f32::NEG_INFINITY, f32::max);
     let stature = bottom - top;
-    assert!((1.4..=2.1).contains(&stature), "{name}: rest stature {stature} m");
+    assert!((stature_range.0..=stature_range.1).contains(&stature), "{name}: rest stature {stature} m");
     assert!(at(&out, Site::RightHand).y > at(&out, Site::LeftHand).y, "{name}: right hand not at +Y");
     assert!(at(&out, Site::RightThigh).y > 0.05 + at(&out, Site::LeftThigh).y, "{name}: right thigh not at +Y");
     for foot in [Site::RightFoot, Site::LeftFoot] {
@@ -94,7 +94,7 @@ fn check(name: &str, clip: &Clip, profile: Profile) -> Summary {
         assert!(out.iter().all(|p| p.pos.is_finite() && p.rot.is_finite()), "{name}:{k}: not finite");
         let low_foot = at(&out, Site::RightFoot).z.max(at(&out, Site::LeftFoot).z);
         let (head_z, waist_z) = (at(&out, Site::Head).z, at(&out, Site::Waist).z);
-        assert!(head_z < waist_z - 0.2, "{name}: frame {k}: head {head_z} not above waist {waist_z}");
+        assert!(head_z < waist_z - head_over_waist, "{name}: frame {k}: head {head_z} not above waist {waist_z}");
         assert!(waist_z < low_foot - 0.4, "{name}: frame {k}: waist {waist_z} not above feet {low_foot}");
         for (side, (a, c, len)) in arms.iter().enumerate() {
             let d = joints[*a].pos.distance(joints[*c].pos);
@@ -107,7 +107,12 @@ fn check(name: &str, clip: &Clip, profile: Profile) -> Summary {
             facing = out[Site::Waist.default_index()].rot * glam::Vec3::X;
         }
     }
-    assert!((1.1..=2.0).contains(&first_height), "{name}: first frame head {first_height} m above the feet");
+    // The first frame stands: the head at least 70 % of the rest stature above the feet.
+    let ratio = first_height / stature;
+    assert!(
+        (0.7..=1.05).contains(&ratio),
+        "{name}: first frame head {first_height} m above the feet, {ratio} statures"
+    );
     Summary { stature, first_height, facing, reach: reach[0].max(reach[1]) }
 }
 
@@ -135,38 +140,119 @@ fn report(kind: &str, summaries: &[Summary]) {
     );
 }
 
+/// What is true of the BVH files of one folder of `../shared/data`.
+struct Folder {
+    name: &'static str,
+    clips: usize,
+    axes: FileAxes,
+    fps: f32,
+    profile: Profile,
+    /// The joint the waist sensor sits on.
+    waist: &'static str,
+    /// Whether the reader rebased the file onto a T-pose (its zero pose does not stand).
+    rebased: bool,
+    /// The rate to pass when `Frame Time` is unusable.
+    fps_override: Option<f32>,
+    /// Rest pose from the head's top to the lowest joint, metres.
+    stature: (f32, f32),
+    /// How far the head stays above the waist on every sampled frame, metres.
+    head_over_waist: f32,
+}
+
+/// A standing human, head top to soles.
+const HUMAN: (f32, f32) = (1.4, 2.1);
+
+const FOLDERS: [Folder; 4] = [
+    // DESIGN/README: the Shorin-ryu clips' Frame Time 0.0 means 0.01 s.
+    Folder {
+        name: "hachaj-shorinryu-techniques",
+        clips: 360,
+        axes: FileAxes::SUIT,
+        fps: 100.0,
+        profile: Profile::SuitBvh,
+        waist: "Hips",
+        rebased: false,
+        fps_override: Some(100.0),
+        stature: HUMAN,
+        head_over_waist: 0.2,
+    },
+    Folder {
+        name: "hachaj-kata-2performers",
+        clips: 8,
+        axes: FileAxes::SUIT,
+        fps: 100.0,
+        profile: Profile::SuitBvh,
+        waist: "Hips",
+        rebased: false,
+        fps_override: None,
+        stature: HUMAN,
+        head_over_waist: 0.2,
+    },
+    Folder {
+        name: "hachaj-rmocap",
+        clips: 1,
+        axes: FileAxes::SUIT,
+        fps: 100.0,
+        profile: Profile::SuitBvh,
+        waist: "Hips",
+        rebased: false,
+        fps_override: None,
+        stature: HUMAN,
+        head_over_waist: 0.2,
+    },
+    // A game studio's pipeline: a ground joint `joint_Root` above `Hips`, six channels on
+    // every joint, Maya-style bone axes (the zero pose lies along one line), y-up world.
+    Folder {
+        name: "bandai-namco-motion-1",
+        clips: 174,
+        axes: FileAxes { world: buyofu::mocap::Basis::Y_UP, skeleton: buyofu::mocap::Basis::Y_UP },
+        fps: 30.0,
+        profile: Profile::Named,
+        waist: "Hips",
+        rebased: true,
+        fps_override: None,
+        // No head-top end site (the head's end sits at the head joint, the neck's top) and
+        // the lowest joint is the ankle: a 1.55–1.85 m person measures 1.2–1.5 m here.
+        stature: (1.2, 1.5),
+        // Bows and the dance bend the trunk far forward (the dance's head 2 cm above the waist).
+        head_over_waist: 0.0,
+    },
+];
+
 #[test]
 fn mocap_every_bvh_file_reads_and_stands() {
     let Some(dir) = common::shared_data() else { return };
     let all = files(&dir, "bvh");
     assert!(!all.is_empty(), "no BVH files under {}", dir.display());
-    let (mut shorin, mut kata) = (Vec::new(), Vec::new());
+    let mut summaries: Vec<Vec<Summary>> = FOLDERS.iter().map(|_| Vec::new()).collect();
     for path in &all {
         let name = path.strip_prefix(&dir).unwrap_or(path).display().to_string();
+        let k = FOLDERS.iter().position(|f| name.starts_with(f.name)).unwrap_or_else(|| {
+            panic!("{name}: a BVH folder this test does not know: say what is true of it in FOLDERS")
+        });
+        let folder = &FOLDERS[k];
         let info = bvh::probe(path).unwrap_or_else(|e| panic!("{e}"));
-        let in_shorin = name.starts_with("hachaj-shorinryu-techniques");
-        let opts = if info.frame_time_usable() {
-            ReadOptions::default()
-        } else {
-            // DESIGN/README: the Shorin-ryu clips' Frame Time 0.0 means 0.01 s.
-            assert!(in_shorin, "{name}: unusable Frame Time outside the Shorin-ryu folder");
-            ReadOptions::default().with_fps(100.0)
+        let opts = match (info.frame_time_usable(), folder.fps_override) {
+            (true, _) => ReadOptions::default(),
+            (false, Some(fps)) => ReadOptions::default().with_fps(fps),
+            (false, None) => panic!("{name}: unusable Frame Time"),
         };
         let loaded = bvh::load(path, opts).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(loaded.axes, FileAxes::SUIT, "{name}: axes");
+        assert_eq!(loaded.axes, folder.axes, "{name}: axes");
         assert_eq!(loaded.scale, 0.01, "{name}: units");
+        assert_eq!(loaded.rebased_on.is_some(), folder.rebased, "{name}: rebased");
         assert_eq!(loaded.clip.frames(), info.frames, "{name}");
-        assert_eq!(loaded.clip.fps, 100.0, "{name}");
-        let summary = check(&name, &loaded.clip, Profile::SuitBvh);
-        if in_shorin {
-            shorin.push(summary);
-        } else {
-            kata.push(summary);
-        }
+        assert_eq!(loaded.clip.fps, folder.fps, "{name}");
+        let summary = check(&name, &loaded.clip, folder.profile, folder.stature, folder.head_over_waist);
+        let rig = SiteRig::detect(&loaded.clip.skeleton).expect("rig");
+        let waist = &loaded.clip.skeleton.joints()[rig.spec(Site::Waist).from].name;
+        assert_eq!(waist, folder.waist, "{name}: waist joint");
+        summaries[k].push(summary);
     }
-    assert_eq!(shorin.len(), 360, "Shorin-ryu clips");
-    report("Shorin-ryu BVH", &shorin);
-    report("kata BVH", &kata);
+    for (folder, s) in FOLDERS.iter().zip(&summaries) {
+        assert_eq!(s.len(), folder.clips, "{}: clips", folder.name);
+        report(folder.name, s);
+    }
 }
 
 #[test]
@@ -181,7 +267,7 @@ fn mocap_every_amc_file_reads_and_stands() {
         let name = path.strip_prefix(&dir).unwrap_or(path).display().to_string();
         let clip = skeleton.read_amc(path, ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(clip.fps, 120.0);
-        summaries.push(check(&name, &clip, Profile::CmuAsf));
+        summaries.push(check(&name, &clip, Profile::CmuAsf, HUMAN, 0.2));
     }
     report("CMU AMC", &summaries);
 }

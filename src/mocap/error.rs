@@ -11,12 +11,10 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum MocapError {
     /// The file could not be opened, read or written.
-    #[error("{}: {source}", file.display())]
-    Io {
-        file: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// (The I/O error is part of the message, not a `source`, so that a report that prints
+    /// the chain does not print it twice.)
+    #[error("{}: {error}", file.display())]
+    Io { file: PathBuf, error: std::io::Error },
     /// The text is malformed at `line` (1-based; for a file that ends too early, the line
     /// after its last one; 0 for an unusable [`ReadOptions`](super::ReadOptions) value).
     #[error("{file}:{line}: {kind}")]
@@ -137,9 +135,38 @@ impl Source {
     }
 }
 
-/// Reads a whole file as text, mapping failures to [`MocapError::Io`].
+/// Reads a whole file as text ([`decode_text`]), mapping failures to [`MocapError::Io`].
 pub(crate) fn read_text(path: &std::path::Path) -> Result<String, MocapError> {
-    std::fs::read_to_string(path).map_err(|source| MocapError::Io { file: path.to_path_buf(), source })
+    std::fs::read(path).map(decode_text).map_err(|error| MocapError::Io { file: path.to_path_buf(), error })
+}
+
+/// Motion files from other tools as the parsers want them: UTF-8 when the bytes are valid
+/// UTF-8 (a byte order mark dropped), else Windows-1252 (Latin-1 with the 0x80–0x9F
+/// printable extras), the encoding of old exporters' comments and names; CRLF and lone CR
+/// line ends become LF, so that every reader counts lines the same way.
+pub fn decode_text(bytes: Vec<u8>) -> String {
+    let text = match String::from_utf8(bytes) {
+        Ok(s) => s,
+        Err(e) => e.into_bytes().iter().map(|&b| cp1252(b)).collect(),
+    };
+    let text = text.strip_prefix('\u{feff}').map(str::to_string).unwrap_or(text);
+    if text.contains('\r') {
+        text.replace("\r\n", "\n").replace('\r', "\n")
+    } else {
+        text
+    }
+}
+
+/// One Windows-1252 byte as a character (undefined bytes as their Latin-1 code point).
+fn cp1252(b: u8) -> char {
+    const HIGH: [char; 32] = [
+        '€', '\u{81}', '‚', 'ƒ', '„', '…', '†', '‡', 'ˆ', '‰', 'Š', '‹', 'Œ', '\u{8d}', 'Ž', '\u{8f}', '\u{90}', '‘',
+        '’', '“', '”', '•', '–', '—', '˜', '™', 'š', '›', 'œ', '\u{9d}', 'ž', 'Ÿ',
+    ];
+    match b {
+        0x80..=0x9f => HIGH[(b - 0x80) as usize],
+        _ => b as char,
+    }
 }
 
 /// A found-token description for messages: the token quoted, or "end of file".
@@ -147,5 +174,17 @@ pub(crate) fn found(token: Option<&str>) -> String {
     match token {
         Some(t) => format!("'{t}'"),
         None => "end of file".to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::decode_text;
+
+    #[test]
+    fn bytes_decode_as_utf8_else_windows_1252_with_lf_line_ends() {
+        assert_eq!(decode_text(b"\xef\xbb\xbfROOT f\xc3\xbcr\r\nJOINT".to_vec()), "ROOT für\nJOINT");
+        assert_eq!(decode_text(b"# f\xfcr \x80\rA\r\nB\nC\r".to_vec()), "# für €\nA\nB\nC\n");
+        assert_eq!(decode_text(b"plain\n".to_vec()), "plain\n");
     }
 }

@@ -8,20 +8,26 @@
 //! - [`bvh`]: BVH reader and writer (any channel order; y-up files and the z-up suit).
 //! - [`asf`]: ASF skeleton + AMC motion (CMU).
 //! - [`axes`]: how a file's axes, units and heading map into the tracker frame.
-//! - [`rig`]: which joint carries which of the 15 sensors, per skeleton naming.
+//! - [`names`]: joint names of other tools read as side and segment.
+//! - [`matcher`]: pelvis, chest, head and limb chains found from the joint tree.
+//! - [`rebase`]: a standing rest pose for files whose zero pose does not stand.
+//! - [`rig`]: which joint carries which of the 15 sensors.
 //! - [`resample`]: site poses at any time, interpolated between frames.
 
 pub mod asf;
 pub mod axes;
 pub mod bvh;
 mod error;
+pub mod matcher;
+pub mod names;
+pub mod rebase;
 pub mod resample;
 pub mod rig;
 pub mod skeleton;
 mod text;
 
 pub use axes::{Axis, Basis, FileAxes, Heading};
-pub use error::{MocapError, ParseError};
+pub use error::{decode_text, MocapError, ParseError};
 pub use resample::SitePlayer;
 pub use rig::{RigError, SiteRig};
 pub use skeleton::{Clip, Joint, Skeleton};

@@ -24,11 +24,14 @@
 //! one placement for all files keeps them comparable.
 //!
 //! Profiles name the joints: [`SiteRig::cmu_asf`] (CMU ASF bones), [`SiteRig::suit_bvh`] (the
-//! Hachaj suit), [`SiteRig::named`] (common "mixamo-like" names, with alternatives and any
-//! `namespace:` prefix), and [`SiteRig::detect`] picks one by the names present.
+//! Hachaj suit), and [`SiteRig::named`] for every other skeleton: the hierarchy
+//! [`matcher`](super::matcher) finds pelvis, chest, head and the limb chains from the joint
+//! tree, names only telling sides and ends. [`SiteRig::detect`] picks one by the names
+//! present.
 
 use crate::frame::Pose;
 use crate::mocap::axes::plain_name;
+use crate::mocap::matcher::{match_skeleton, Anatomy, Limb, MatchError};
 use crate::mocap::skeleton::{Clip, Skeleton};
 use crate::site::Site;
 use std::fmt;
@@ -56,7 +59,7 @@ impl fmt::Display for Profile {
         f.write_str(match self {
             Profile::CmuAsf => "CMU ASF",
             Profile::SuitBvh => "suit BVH",
-            Profile::Named => "mixamo-like",
+            Profile::Named => "hierarchy",
         })
     }
 }
@@ -72,6 +75,8 @@ pub enum RigError {
     },
     #[error("{profile} site profile: {site} runs from joint '{from}' to '{to}', which is not below it")]
     NotAChain { profile: Profile, site: Site, from: String, to: String },
+    #[error("cannot place the 15 sites on this skeleton: {0}")]
+    Unmatched(#[from] MatchError),
     #[error("the rig was built for a skeleton of {rig} joints, the clip has {clip}")]
     Mismatch { rig: usize, clip: usize },
 }
@@ -153,24 +158,6 @@ const SUIT: [Row; 15] = [
     row(Site::LeftFoot, &["leftfoot"], End::Joint, 0.0),
 ];
 
-const NAMED: [Row; 15] = [
-    row(Site::Head, &["head"], End::FirstChild, MID),
-    row(Site::Chest, &["upperchest", "chest", "spine2", "spine1", "spine"], End::TowardHead, MID),
-    row(Site::Waist, &["hips", "pelvis", "root"], End::Joint, 0.0),
-    row(Site::RightUpperArm, &["rightupperarm", "rightarm", "rightshoulder"], End::Site(Site::RightForearm), MID),
-    row(Site::RightForearm, &["rightforearm", "rightlowerarm", "rightelbow"], End::Site(Site::RightHand), MID),
-    row(Site::RightHand, &["righthand", "rightwrist"], End::Joint, 0.0),
-    row(Site::LeftUpperArm, &["leftupperarm", "leftarm", "leftshoulder"], End::Site(Site::LeftForearm), MID),
-    row(Site::LeftForearm, &["leftforearm", "leftlowerarm", "leftelbow"], End::Site(Site::LeftHand), MID),
-    row(Site::LeftHand, &["lefthand", "leftwrist"], End::Joint, 0.0),
-    row(Site::RightThigh, &["rightupleg", "rightthigh", "rightupperleg", "righthip"], End::Site(Site::RightShin), MID),
-    row(Site::RightShin, &["rightleg", "rightshin", "rightlowerleg", "rightknee"], End::Site(Site::RightFoot), MID),
-    row(Site::RightFoot, &["rightfoot", "rightankle"], End::Joint, 0.0),
-    row(Site::LeftThigh, &["leftupleg", "leftthigh", "leftupperleg", "lefthip"], End::Site(Site::LeftShin), MID),
-    row(Site::LeftShin, &["leftleg", "leftshin", "leftlowerleg", "leftknee"], End::Site(Site::LeftFoot), MID),
-    row(Site::LeftFoot, &["leftfoot", "leftankle"], End::Joint, 0.0),
-];
-
 /// The 15 sites of [`Site::ALL`] on one skeleton.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SiteRig {
@@ -192,13 +179,48 @@ impl SiteRig {
         build(Profile::SuitBvh, &SUIT, skeleton)
     }
 
-    /// Common names: `Hips`/`Pelvis`, `UpperChest`/`Chest`/`Spine2`/`Spine1`/`Spine`,
-    /// `Head`, `RightUpperArm`/`RightArm`/`RightShoulder`, `RightForeArm`/`RightLowerArm`/
-    /// `RightElbow`, `RightHand`/`RightWrist`, `RightUpLeg`/`RightThigh`/`RightUpperLeg`/
-    /// `RightHip`, `RightLeg`/`RightShin`/`RightLowerLeg`/`RightKnee`, `RightFoot`/
-    /// `RightAnkle`, the `Left…` side alike; case and a `namespace:` prefix are ignored.
+    /// Any humanoid skeleton, by its hierarchy ([`matcher`](super::matcher)).
     pub fn named(skeleton: &Skeleton) -> Result<SiteRig, RigError> {
-        build(Profile::Named, &NAMED, skeleton)
+        SiteRig::from_anatomy(&match_skeleton(skeleton)?, skeleton)
+    }
+
+    /// The rig on the joints the matcher found: mid-segment straps on the limbs, the head
+    /// from its joint to its first child, the chest from its joint to the next joint
+    /// towards the head, as in the table above.
+    pub fn from_anatomy(a: &Anatomy, skeleton: &Skeleton) -> Result<SiteRig, RigError> {
+        let at = |from: usize, to: usize, t: f32| SiteSpec { orient: from, from, to, t };
+        let joint = |j: usize| at(j, j, 0.0);
+        let head_end = skeleton.children(a.head).next().unwrap_or(a.head);
+        let chest_end = skeleton.child_toward(a.chest, a.head).unwrap_or(a.chest);
+        let limb = |l: &Limb, upper: Site, middle: Site, end: Site| {
+            [(upper, at(l.upper, l.middle, MID)), (middle, at(l.middle, l.end, MID)), (end, joint(l.end))]
+        };
+        let [ra, la] = &a.arms;
+        let [rl, ll] = &a.legs;
+        let mut specs = [joint(0); 15];
+        let rows = [
+            (Site::Head, at(a.head, head_end, MID)),
+            (Site::Chest, at(a.chest, chest_end, MID)),
+            (Site::Waist, joint(a.pelvis)),
+        ]
+        .into_iter()
+        .chain(limb(ra, Site::RightUpperArm, Site::RightForearm, Site::RightHand))
+        .chain(limb(la, Site::LeftUpperArm, Site::LeftForearm, Site::LeftHand))
+        .chain(limb(rl, Site::RightThigh, Site::RightShin, Site::RightFoot))
+        .chain(limb(ll, Site::LeftThigh, Site::LeftShin, Site::LeftFoot));
+        for (site, spec) in rows {
+            if !skeleton.is_ancestor(spec.from, spec.to) {
+                let name = |i: usize| skeleton.joints()[i].name.clone();
+                return Err(RigError::NotAChain {
+                    profile: Profile::Named,
+                    site,
+                    from: name(spec.from),
+                    to: name(spec.to),
+                });
+            }
+            specs[site.default_index()] = spec;
+        }
+        Ok(SiteRig { profile: Profile::Named, specs, joints: skeleton.len() })
     }
 
     /// Picks the profile by the names present: CMU when `rhumerus` and `thorax` exist, the
@@ -346,7 +368,7 @@ pub(crate) mod tests {
 
     #[test]
     fn profile_rows_follow_the_sensor_order() {
-        for rows in [&CMU, &SUIT, &NAMED] {
+        for rows in [&CMU, &SUIT] {
             for (r, site) in rows.iter().zip(Site::ALL) {
                 assert_eq!(r.site, site);
             }
@@ -417,29 +439,25 @@ pub(crate) mod tests {
             ("Spine", "Hips", [0.0, 0.0, -0.3]),
             ("Head", "Spine", [0.0, 0.0, -0.3]),
             ("RightArm", "Spine", [0.0, 0.2, 0.0]),
+            ("Thing_R", "RightArm", [0.0, 0.2, 0.0]),
         ]);
         let e = SiteRig::detect(&s).unwrap_err();
         let msg = e.to_string();
-        assert!(msg.starts_with("skeleton does not fit the mixamo-like site profile: missing "), "{msg}");
-        assert!(msg.contains("right_forearm (one of rightforearm, rightlowerarm, rightelbow)"), "{msg}");
-        assert!(msg.contains("left_foot (one of leftfoot, leftankle)"), "{msg}");
-        assert!(!msg.contains("right_upper_arm"), "{msg}");
-        assert!(!msg.contains("chest"), "{msg}");
-        let RigError::Missing { missing, .. } = e else { panic!("{e}") };
-        assert_eq!(missing.len(), 11, "{missing:?}");
+        assert_eq!(msg, "cannot place the 15 sites on this skeleton: no joint is named like a right hand", "{msg}");
+        let RigError::Unmatched(m) = e else { panic!("{e}") };
+        assert_eq!(m.candidates, ["Thing_R"]);
         assert!(SiteRig::cmu_asf(&s).unwrap_err().to_string().contains("CMU ASF"));
     }
 
     #[test]
-    fn limbs_must_be_chains() {
-        // The "forearm" hangs off the spine, not off the upper arm.
+    fn an_arm_without_an_upper_segment_is_refused() {
+        // The hand hangs straight off the chest's child: no upper arm, no forearm.
         let mut rows: Vec<(&str, &str, [f32; 3])> = Vec::new();
         for (n, p) in [
             ("Hips", ""),
             ("Chest", "Hips"),
             ("Neck", "Chest"),
             ("Head", "Neck"),
-            ("RightArm", "Chest"),
             ("RightForeArm", "Chest"),
             ("RightHand", "RightForeArm"),
             ("LeftArm", "Chest"),
@@ -455,7 +473,7 @@ pub(crate) mod tests {
             rows.push((n, p, [0.0, 0.0, -0.1]));
         }
         let e = SiteRig::named(&skeleton(&rows)).unwrap_err();
-        assert!(matches!(e, RigError::NotAChain { site: Site::RightUpperArm, .. }), "{e}");
+        assert!(e.to_string().contains("right arm is too short"), "{e}");
     }
 
     #[test]

@@ -1,8 +1,10 @@
 //! The BVH reader (see the module doc of [`super`] for the format, axes and units).
 
 use crate::frame::Pose;
-use crate::mocap::axes::{self, axis_unit, Conversion, FileAxes};
+use crate::mocap::axes::{self, axis_unit, Axis, Basis, Conversion, FileAxes};
 use crate::mocap::error::{found, read_text, Source};
+use crate::mocap::matcher::{match_skeleton, Anatomy};
+use crate::mocap::rebase::Rebase;
 use crate::mocap::skeleton::{Clip, Joint, Skeleton};
 use crate::mocap::text::Cursor;
 use crate::mocap::{fps_usable, MocapError, ParseError, ReadOptions};
@@ -45,6 +47,10 @@ pub struct Loaded {
     pub axes: FileAxes,
     /// Metres per file unit used (guessed or given).
     pub scale: f32,
+    /// The file's zero pose did not stand, or its pelvis was not its root: the clip is the
+    /// [`rebase`](crate::mocap::rebase) of it onto a T-pose rooted at the pelvis, planned on
+    /// this frame of the file.
+    pub rebased_on: Option<usize>,
 }
 
 /// Reads a BVH file with the default options.
@@ -352,7 +358,7 @@ fn decode(text: &str, src: &Source, opts: ReadOptions) -> Result<Loaded, MocapEr
     let fps = match (opts.fps, &header.frame_time) {
         (Some(fps), _) if fps_usable(fps as f64) => fps,
         (Some(fps), _) => return Err(src.invalid(0, format!("fps option {fps} is not a usable rate"))),
-        (None, Some(ft)) if fps_usable(1.0 / ft.value) => (1.0 / ft.value) as f32,
+        (None, Some(ft)) if fps_usable(1.0 / ft.value) => whole_rate(1.0 / ft.value),
         (None, Some(ft)) => return Err(src.err(ft.line, ParseError::FrameTimeUnusable { value: ft.text.clone() })),
         (None, None) => {
             return Err(src.err(header.frames_line + 1, ParseError::FrameTimeUnusable { value: "missing".to_string() }))
@@ -360,6 +366,17 @@ fn decode(text: &str, src: &Source, opts: ReadOptions) -> Result<Loaded, MocapEr
     };
     let values = parse_frames(&mut cur, src, &header, h.channels)?;
     build(h, header.frames, fps, &values, src, opts)
+}
+
+/// A rate from a printed `Frame Time`: exporters print 1/30 s as `0.0333333`, which is
+/// 30.00003 fps; a rate within 0.01 % of a whole number is that number (29.97 stays).
+fn whole_rate(fps: f64) -> f32 {
+    let whole = fps.round();
+    if (fps - whole).abs() <= 1e-4 * whole {
+        whole as f32
+    } else {
+        fps as f32
+    }
 }
 
 /// File-space skeleton and motion → tracker-frame clip.
@@ -400,6 +417,11 @@ fn build(
 
     let mut rest = vec![Pose::IDENTITY; n];
     file_skeleton.rest_pose(&mut rest);
+    if let Some(a) = match_skeleton(&file_skeleton).ok().filter(|a| needs_rebase(&h, &file_skeleton, a, &rest, values))
+    {
+        let file = File { h: &h, s: &file_skeleton, values, frames };
+        return Ok(file.rebased(&a, fps, opts));
+    }
     let axes = match opts.axes {
         Some(a) => a,
         None => {
@@ -443,5 +465,103 @@ fn build(
     }
     let mut clip = Clip { skeleton, fps, root, local };
     axes::apply_heading(&mut clip, opts.heading);
-    Ok(Loaded { clip, axes, scale })
+    Ok(Loaded { clip, axes, scale, rebased_on: None })
+}
+
+/// True when the file's own rest pose cannot serve: the pelvis is not the root (a ground
+/// joint above it), a joint below the root moves by its position channels, or the zero pose
+/// does not stand (legs not pointing away from the head).
+fn needs_rebase(h: &Hierarchy, s: &Skeleton, a: &Anatomy, rest: &[Pose], values: &[f32]) -> bool {
+    if a.pelvis != 0 {
+        return true;
+    }
+    let moving = h.joints.iter().enumerate().skip(1).any(|(j, joint)| {
+        let offset = s.joints()[j].offset;
+        joint.channels.iter().enumerate().any(|(c, ch)| match *ch {
+            Channel::Position(axis) => values
+                .chunks_exact(h.channels.max(1))
+                .any(|row| (row[joint.first + c] - offset[axis]).abs() > 1e-4 * (1.0 + offset[axis].abs())),
+            Channel::Rotation(_) => false,
+        })
+    });
+    let up = rest[a.head].pos - rest[a.pelvis].pos;
+    let stands = a.legs.iter().all(|l| {
+        let down = rest[l.end].pos - rest[l.upper].pos;
+        up.dot(down) < -0.8 * up.length() * down.length()
+    });
+    moving || !stands
+}
+
+/// A parsed file, for forward kinematics with every channel.
+struct File<'a> {
+    h: &'a Hierarchy,
+    s: &'a Skeleton,
+    values: &'a [f32],
+    frames: usize,
+}
+
+impl File<'_> {
+    /// World poses of frame `k` in file axes and units: every joint's rotation channels in
+    /// their order; position channels replace the offset's coordinates (the root's add to
+    /// it, as everywhere in this reader).
+    fn world(&self, k: usize, out: &mut [Pose]) {
+        let row = &self.values[k * self.h.channels..(k + 1) * self.h.channels];
+        for (j, joint) in self.h.joints.iter().enumerate() {
+            let mut q = Quat::IDENTITY;
+            let mut t = self.s.joints()[j].offset;
+            for (c, ch) in joint.channels.iter().enumerate() {
+                let v = row[joint.first + c];
+                match *ch {
+                    Channel::Position(a) if j == 0 => t[a] += v,
+                    Channel::Position(a) => t[a] = v,
+                    Channel::Rotation(a) => q *= Quat::from_axis_angle(axis_unit(a), v.to_radians()),
+                }
+            }
+            out[j] = match joint.parent {
+                None => Pose { pos: t, rot: q },
+                Some(p) => Pose { pos: out[p].pos + out[p].rot * t, rot: (out[p].rot * q).normalize() },
+            };
+        }
+    }
+
+    /// The world's up from up to 16 sampled frames (pelvis → head), with the conventional
+    /// forward for it.
+    fn world_basis(&self, a: &Anatomy, scratch: &mut [Pose]) -> Basis {
+        let samples = self.frames.min(16);
+        let mut up = Vec3::ZERO;
+        for i in 0..samples {
+            self.world(i * (self.frames - 1) / (samples - 1).max(1), scratch);
+            up += scratch[a.head].pos - scratch[a.pelvis].pos;
+        }
+        Basis::conventional(Axis::nearest(up).unwrap_or(Axis::PosY))
+    }
+
+    /// The clip rebased onto a T-pose rooted at the pelvis, planned on frame 0.
+    fn rebased(&self, a: &Anatomy, fps: f32, opts: ReadOptions) -> Loaded {
+        let mut world = vec![Pose::IDENTITY; self.s.len()];
+        let basis = opts.axes.map(|x| x.world).unwrap_or_else(|| self.world_basis(a, &mut world));
+        let turn = basis.to_tracker();
+        let tracker = |k: usize, world: &mut [Pose]| {
+            self.world(k, world);
+            for p in world.iter_mut() {
+                *p = Pose { pos: turn * p.pos, rot: (turn * p.rot).normalize() };
+            }
+        };
+        tracker(0, &mut world);
+        let mut plan = Rebase::plan(self.s, a, &world);
+        let mut rest = vec![Pose::IDENTITY; plan.skeleton().len()];
+        plan.skeleton().rest_pose(&mut rest);
+        let scale = opts.scale.filter(|s| s.is_finite() && *s > 0.0).unwrap_or_else(|| axes::detect_scale(&rest));
+        plan.scale(scale);
+        let m = plan.skeleton().len();
+        let mut root = Vec::with_capacity(self.frames);
+        let mut local = vec![Quat::IDENTITY; self.frames * m];
+        for (k, l) in local.chunks_exact_mut(m).enumerate() {
+            tracker(k, &mut world);
+            root.push(plan.frame(&world, l) * scale);
+        }
+        let mut clip = Clip { skeleton: plan.skeleton().clone(), fps, root, local };
+        axes::apply_heading(&mut clip, opts.heading);
+        Loaded { clip, axes: FileAxes { world: basis, skeleton: basis }, scale, rebased_on: Some(0) }
+    }
 }

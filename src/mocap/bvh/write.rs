@@ -55,7 +55,7 @@ pub fn write(clip: &Clip, out: &mut impl Write) -> io::Result<()> {
 /// [`write`] to a file (created or truncated).
 pub fn write_file(clip: &Clip, path: impl AsRef<Path>) -> Result<(), MocapError> {
     let path = path.as_ref();
-    let io_err = |source| MocapError::Io { file: path.to_path_buf(), source };
+    let io_err = |error| MocapError::Io { file: path.to_path_buf(), error };
     let mut file = std::fs::File::create(path).map_err(io_err)?;
     write(clip, &mut file).map_err(io_err)?;
     file.sync_all().map_err(io_err)
