@@ -170,7 +170,8 @@ impl Importer<'_> {
         }
         let rec = &c.recording;
         let actor = rec.path.file_stem().and_then(|s| s.to_str()).unwrap_or("import").to_string();
-        let take = self.store.begin_take(&actor, None, c.source.clone(), Some(rec.calibration), None)?;
+        let take =
+            self.store.begin_take(&actor, None, c.source.clone(), Some(rec.calibration), &SiteMap::default(), None)?;
         let mut cfg = self.cfg.clone();
         cfg.fps = rec.fps;
         cfg.boundaries = if c.job.rows.is_empty() { BoundaryMode::Detected } else { BoundaryMode::Supplied };

@@ -4,7 +4,6 @@
 use crate::frame::Frame;
 use crate::key::{self, KeyParams, Ranges};
 use crate::pipeline::PipelineConfig;
-use crate::site::SiteMap;
 use crate::standardize::{StandardModel, Standardizer, StdFrame};
 use crate::store::{Store, StoreError, TakeState};
 
@@ -48,7 +47,8 @@ pub fn rekey(
             report.skipped += motions.len();
             continue;
         };
-        let mut std = Standardizer::new(model, cal, &SiteMap::default(), cfg.upper_frame);
+        // The take's own sensor order, whatever the configuration says today.
+        let mut std = Standardizer::new(model, cal, &take.sites, cfg.upper_frame);
         let mut first = None;
         let mut frames: Vec<StdFrame> = Vec::new();
         for r in store.frames(take.id) {
@@ -77,4 +77,57 @@ pub fn rekey(
     store.set_params(params, ranges)?;
     store.flush()?;
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::Frame;
+    use crate::ingest::Ingest;
+    use crate::recording::from_clip;
+    use crate::site::{Site, SiteMap};
+    use crate::store::TakeSource;
+    use crate::synthetic::{Actor, Performance};
+    use std::path::Path;
+
+    /// One performance captured twice, once with the sensors in the default order and once
+    /// with them permuted (configured `tracker.sites` to match): the two takes give the same
+    /// keys, and re-keying with the same parameters changes none of them, for either take.
+    #[test]
+    fn rekey_uses_each_takes_own_site_map() {
+        let perf = Performance::kata(&Actor::preset(1), 1, 1.0);
+        let rec = from_clip(perf.clip(100.0), Path::new("kata.bvh"), 30.0).unwrap();
+        let reversed: Vec<Site> = Site::ALL.iter().rev().copied().collect();
+        let permuted = SiteMap::new(reversed).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let cfg = PipelineConfig::default();
+        let model = StandardModel::default();
+        let mut takes = Vec::new();
+        for sites in [SiteMap::default(), permuted] {
+            let src = TakeSource::Live { port: format!("/dev/tty-{}", takes.len()) };
+            let take = store.begin_take("a", None, src, Some(rec.calibration), &sites, None).unwrap();
+            let mut ingest = Ingest::new(&store, take, &cfg, &model, rec.calibration, &sites, None).unwrap();
+            for f in &rec.frames {
+                // Sensor i carries the sample of the site the map gives it.
+                let mut g = Frame::new(15);
+                for (i, s) in g.samples_mut().iter_mut().enumerate() {
+                    *s = f.samples()[sites.site(i).unwrap().default_index()];
+                }
+                ingest.push(&g).unwrap();
+            }
+            ingest.finish().unwrap();
+            takes.push(take);
+        }
+        let keys = |t| -> Vec<(u64, u64, String)> {
+            store.motions_of_take(t).unwrap().iter().map(|m| (m.start, m.end, m.key.to_string())).collect()
+        };
+        let before = [keys(takes[0]), keys(takes[1])];
+        assert!(before[0].len() > 10, "{} motions", before[0].len());
+        assert_eq!(before[0], before[1], "the permuted capture keys alike");
+        let params = cfg.key_params().unwrap();
+        let report = rekey(&store, params, cfg.ranges_or_default(&model), &cfg, &model, |_, _| {}).unwrap();
+        assert_eq!(report.skipped, 0);
+        assert_eq!([keys(takes[0]), keys(takes[1])], before, "re-keying changed keys");
+    }
 }

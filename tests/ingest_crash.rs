@@ -62,7 +62,16 @@ fn ingest_crash_child() {
     let store = Store::open(dir.as_ref()).unwrap();
     let mut src = Source::new();
     let cal = src.calibration();
-    let take = store.begin_take("crash", None, TakeSource::Live { port: "sim".into() }, Some(cal), None).unwrap();
+    let take = store
+        .begin_take(
+            "crash",
+            None,
+            TakeSource::Live { port: "sim".into() },
+            Some(cal),
+            &buyofu::site::SiteMap::default(),
+            None,
+        )
+        .unwrap();
     let mut ingest = Ingest::new(
         &store,
         take,

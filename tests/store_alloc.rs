@@ -13,7 +13,16 @@ use buyofu::store::{Store, StoreOptions, TakeSource, FLUSH_INTERVAL};
 fn store_append_does_not_allocate_within_a_block() {
     let dir = tempfile::tempdir().unwrap();
     let store = Store::open_with(dir.path(), StoreOptions { block_frames: 30 }).unwrap();
-    let take = store.begin_take("alloc", None, TakeSource::Live { port: "/dev/null".into() }, None, None).unwrap();
+    let take = store
+        .begin_take(
+            "alloc",
+            None,
+            TakeSource::Live { port: "/dev/null".into() },
+            None,
+            &buyofu::site::SiteMap::default(),
+            None,
+        )
+        .unwrap();
     let mut w = store.frame_writer(take).unwrap();
     let mut f = Frame::new(15);
     for s in f.samples_mut() {

@@ -75,7 +75,14 @@ fn store_crash_child() {
     };
     let store = Store::open(dir.as_ref()).expect("child: open");
     let take = store
-        .begin_take("crash", None, TakeSource::Live { port: "/dev/null".into() }, None, None)
+        .begin_take(
+            "crash",
+            None,
+            TakeSource::Live { port: "/dev/null".into() },
+            None,
+            &buyofu::site::SiteMap::default(),
+            None,
+        )
         .expect("child: begin take");
     let mut out = std::io::stdout().lock();
     writeln!(out, "TAKE {take}").unwrap();
@@ -174,7 +181,16 @@ fn store_sigkill_mid_take_keeps_every_flushed_frame() {
     eprintln!("killed after {flushes} flushes: last flushed seq {last_flushed}, {n} frames recovered");
 
     // Nothing handed out before the crash is handed out again.
-    let next = store.begin_take("after", None, TakeSource::Live { port: "/dev/null".into() }, None, None).unwrap();
+    let next = store
+        .begin_take(
+            "after",
+            None,
+            TakeSource::Live { port: "/dev/null".into() },
+            None,
+            &buyofu::site::SiteMap::default(),
+            None,
+        )
+        .unwrap();
     assert!(next > take);
     let m = store.add_motion(motion(next)).unwrap();
     assert!(!motions.is_empty(), "the child reported motions");

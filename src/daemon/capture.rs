@@ -466,7 +466,9 @@ impl Capture {
         let cal = self.actors.get(&actor).map(|e| e.calibration);
         let source = TakeSource::Live { port: self.setup.config.tracker.port.clone() };
         let store = self.setup.store.clone();
-        let id = store.begin_take(&actor, label.as_deref(), source, cal, uid).map_err(ProtoError::internal)?;
+        let id = store
+            .begin_take(&actor, label.as_deref(), source, cal, &self.setup.sites, uid)
+            .map_err(ProtoError::internal)?;
         let rec = store.take(id).map_err(ProtoError::internal)?.ok_or_else(|| ProtoError::internal("take vanished"))?;
         let cfg = self.pipeline_cfg();
         let live = match LiveTake::new(&store, &rec, &cfg, &self.setup.model, &self.setup.sites) {

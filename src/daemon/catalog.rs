@@ -286,7 +286,16 @@ mod tests {
     fn committed_motions_never_wait_for_a_search_and_discarded_takes_stay_out() {
         let dir = tempfile::tempdir().unwrap();
         let store = Store::open(dir.path()).unwrap();
-        let take = store.begin_take("a", None, TakeSource::Live { port: "/dev/null".into() }, None, None).unwrap();
+        let take = store
+            .begin_take(
+                "a",
+                None,
+                TakeSource::Live { port: "/dev/null".into() },
+                None,
+                &crate::site::SiteMap::default(),
+                None,
+            )
+            .unwrap();
         let first = motion(&store, take, 0, &"ABCDE".repeat(6), Some("Age Uke"));
         let cat = Arc::new(Catalog::open(&store, crate::dictionary::DEFAULT_THRESHOLD).unwrap());
         assert!(cat.index().index.contains(first.id));

@@ -170,7 +170,7 @@ fn name(c: &Call<'_>) -> CmdResult {
         // Every frame of the range is stored (the open take's were just written).
         let rec = store.take(take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(take)))?;
         let cfg = c.ctx.pipeline();
-        let stored = cut::name_range(store, &rec, part, from, to, &name, c.uid, &cfg, &c.ctx.model, &c.ctx.sites)?;
+        let stored = cut::name_range(store, &rec, part, from, to, &name, c.uid, &cfg, &c.ctx.model)?;
         let ids: Vec<u64> = stored.iter().map(|m| m.id.0).collect();
         for m in stored {
             if c.ctx.events.receiver_count() > 0 {

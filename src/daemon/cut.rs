@@ -8,7 +8,6 @@ use crate::frame::Frame;
 use crate::key;
 use crate::part::Part;
 use crate::pipeline::PipelineConfig;
-use crate::site::SiteMap;
 use crate::standardize::{StandardModel, Standardizer, StdFrame};
 use crate::store::{BoundarySource, MotionRecord, NameEntry, NewMotion, Store, TakeId, TakeRecord, TakeState};
 
@@ -44,7 +43,8 @@ pub fn raw_frames(store: &Store, take: TakeId, from: u64, to: u64) -> Result<Vec
     Ok(out)
 }
 
-/// The frames `[from, to)` of a take, standardized with its calibration.
+/// The frames `[from, to)` of a take, standardized with its calibration and its own site
+/// map (not the configuration's: it may have changed since the take was captured).
 pub fn std_frames(
     store: &Store,
     take: &TakeRecord,
@@ -52,7 +52,6 @@ pub fn std_frames(
     to: u64,
     cfg: &PipelineConfig,
     model: &StandardModel,
-    sites: &SiteMap,
 ) -> Result<Vec<(u64, StdFrame)>, ProtoError> {
     let Some(cal) = take.calibration else {
         return Err(ProtoError::new(
@@ -60,7 +59,7 @@ pub fn std_frames(
             format!("take {} (actor {}) has no calibration: its frames cannot be standardized", take.id, take.actor),
         ));
     };
-    let mut std = Standardizer::new(model, cal, sites, cfg.upper_frame);
+    let mut std = Standardizer::new(model, cal, &take.sites, cfg.upper_frame);
     let raw = raw_frames(store, take.id, from, to)?;
     let mut out = Vec::with_capacity(raw.len());
     for (seq, f) in &raw {
@@ -84,7 +83,6 @@ pub fn name_range(
     uid: Option<u32>,
     cfg: &PipelineConfig,
     model: &StandardModel,
-    sites: &SiteMap,
 ) -> Result<Vec<MotionRecord>, ProtoError> {
     if take.state == TakeState::Discarded {
         return Err(ProtoError::new(
@@ -94,7 +92,7 @@ pub fn name_range(
     }
     let params = cfg.key_params().map_err(ProtoError::internal)?;
     let ranges = cfg.ranges_or_default(model);
-    let frames = std_frames(store, take, from, to, cfg, model, sites)?;
+    let frames = std_frames(store, take, from, to, cfg, model)?;
     let get = |s: u64, site| frames.get(s.wrapping_sub(from) as usize).map(|(_, f)| *f.get(site)).unwrap_or_default();
     let mut cut = Vec::new();
     for p in Part::ALL.into_iter().filter(|p| part.is_none_or(|q| q == *p)) {

@@ -49,20 +49,22 @@ fn motion(c: &Call<'_>) -> CmdResult {
     let m = store.motion(id).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoMotion(id)))?;
     let history: Vec<Value> = store.name_history(id).map_err(store_error)?.iter().map(json::name_entry).collect();
     let mut f = fields! { "motion" => json::motion(&m), "history" => history };
+    let take = || store.take(m.take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(m.take)));
+    // Sensors are labelled with the take's own site map.
     match kind {
         None => {}
         Some(Kind::Raw) => {
+            let take = take()?;
             let frames = cut::raw_frames(store, m.take, m.start, m.end)?;
             f.insert("kind".into(), Value::from("raw"));
-            f.insert("frames".into(), json::raw_frames_value(&frames, &c.ctx.sites));
+            f.insert("frames".into(), json::raw_frames_value(&frames, &take.sites));
         }
         Some(Kind::Standardized) => {
-            let take =
-                store.take(m.take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(m.take)))?;
+            let take = take()?;
             let cfg = c.ctx.pipeline();
-            let frames = cut::std_frames(store, &take, m.start, m.end, &cfg, &c.ctx.model, &c.ctx.sites)?;
+            let frames = cut::std_frames(store, &take, m.start, m.end, &cfg, &c.ctx.model)?;
             f.insert("kind".into(), Value::from("standardized"));
-            f.insert("frames".into(), json::std_frames_value(&frames, &c.ctx.sites));
+            f.insert("frames".into(), json::std_frames_value(&frames, &take.sites));
         }
     }
     Ok(Reply::new("MOTION", f))

@@ -314,7 +314,16 @@ fn add(store: &Store, take: TakeId, part: Part, name: Option<&str>, l: u8) -> Mo
 }
 
 fn take(store: &Store) -> TakeId {
-    store.begin_take("actor", None, TakeSource::Live { port: "/dev/null".into() }, None, None).unwrap()
+    store
+        .begin_take(
+            "actor",
+            None,
+            TakeSource::Live { port: "/dev/null".into() },
+            None,
+            &crate::site::SiteMap::default(),
+            None,
+        )
+        .unwrap()
 }
 
 #[test]

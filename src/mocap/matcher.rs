@@ -125,6 +125,15 @@ impl<'a> Tree<'a> {
         }
     }
 
+    /// A leaf that only marks a segment's end: a BVH End Site (`<parent>_end`) or a name
+    /// ending in `end`, `nub`, `tip` or `top` (`HeadTop_End`, `Bip01 HeadNub`).
+    fn end_marker(&self, i: usize) -> bool {
+        let leaf = self.s.children(i).next().is_none();
+        let last = names::tokens(self.name(i)).pop().unwrap_or_default();
+        leaf && (matches!(last.as_str(), "end" | "nub" | "tip" | "top")
+            || self.s.parent(i).is_some_and(|p| self.name(i) == format!("{}_end", self.name(p))))
+    }
+
     /// Joints whose name says no known segment: the likely misses.
     fn unplaced(&self) -> Vec<String> {
         (0..self.s.len()).filter(|&i| self.info[i].segment.is_none()).map(|i| self.name(i).to_string()).collect()
@@ -157,15 +166,36 @@ fn side_name(side: Side) -> &'static str {
 /// Finds the body's joints in `s`.
 pub fn match_skeleton(s: &Skeleton) -> Result<Anatomy, MatchError> {
     let t = Tree::new(s);
-    let head = t.one(Segment::Head, None, "head")?.ok_or_else(|| t.missing("head"))?;
+    let named_head = t.one(Segment::Head, None, "head")?;
     let sides = [Side::Right, Side::Left];
     let mut hands = [0; 2];
     let mut feet = [0; 2];
     for (k, side) in sides.into_iter().enumerate() {
         let sn = side_name(side);
-        hands[k] = t.end(Segment::Hand, Some(Segment::Wrist), side, &format!("{sn} hand"))?;
-        feet[k] = t.end(Segment::Foot, None, side, &format!("{sn} foot"))?;
+        // Without a head, the hands and feet decide nothing: say the head is missing.
+        let no_head = |e: MatchError| {
+            if named_head.is_none() && e.reason.starts_with("no joint") {
+                t.missing("head")
+            } else {
+                e
+            }
+        };
+        hands[k] = t.end(Segment::Hand, Some(Segment::Wrist), side, &format!("{sn} hand")).map_err(no_head)?;
+        feet[k] = t.end(Segment::Foot, None, side, &format!("{sn} foot")).map_err(no_head)?;
     }
+    let (head, head_why) = match named_head {
+        Some(h) => (h, format!("'{}': the topmost joint named like a head", t.name(h))),
+        None => {
+            let h = spine_top(&t, hands, feet).ok_or_else(|| t.missing("head"))?;
+            (
+                h,
+                format!(
+                    "'{}': the top of the spine above where the arms branch (no joint is named like a head)",
+                    t.name(h)
+                ),
+            )
+        }
+    };
     let (pelvis, pelvis_why) = pelvis(&t, head, feet)?;
     let (chest, chest_why) = chest(&t, pelvis, head, hands)?;
     let mut why: [String; 15] = Default::default();
@@ -191,10 +221,29 @@ pub fn match_skeleton(s: &Skeleton) -> Result<Anatomy, MatchError> {
             }
         }
     }
-    why[Site::Head.default_index()] = format!("'{}': the topmost joint named like a head", t.name(head));
+    why[Site::Head.default_index()] = head_why;
     why[Site::Chest.default_index()] = chest_why;
     why[Site::Waist.default_index()] = pelvis_why;
     Ok(Anatomy { pelvis, chest, head, arms, legs, why })
+}
+
+/// The head of a skeleton that names none (rigify's `DEF-spine.006`): from where the arms
+/// branch, the one branch that leads to neither a hand nor a foot, followed up while it does
+/// not branch, end markers (`…_end`, `…Nub`) aside.
+fn spine_top(t: &Tree, hands: [usize; 2], feet: [usize; 2]) -> Option<usize> {
+    let limbs = [hands[0], hands[1], feet[0], feet[1]];
+    let body = |c: usize| !t.end_marker(c);
+    let c = t.lca(hands[0], hands[1]);
+    let up: Vec<usize> =
+        t.s.children(c).filter(|&k| body(k) && !limbs.iter().any(|&e| t.s.is_ancestor(k, e))).collect();
+    let [mut h] = up.as_slice() else { return None };
+    loop {
+        let next: Vec<usize> = t.s.children(h).filter(|&k| body(k)).collect();
+        match next.as_slice() {
+            [one] => h = *one,
+            _ => return Some(h),
+        }
+    }
 }
 
 /// The pelvis: where the spine (towards the head) and both legs branch.
@@ -252,7 +301,18 @@ fn limb(t: &Tree, top: usize, end: usize, middle: Segment, what: &str) -> Result
     let Some(m) = named.or(path.len().checked_sub(1)) else {
         return Err(fail(format!("the {what} has no joints between '{}' and '{}'", t.name(top), t.name(end))));
     };
-    let Some(u) = m.checked_sub(1) else {
+    // A segment split in numbered parts (rigify's `forearm.L`, `forearm.L.001`: the same
+    // name but for digits): its first part.
+    let first_of_run = |mut k: usize| {
+        let same = |a: &NameInfo, b: &NameInfo| a.segment.is_some() && a.segment == b.segment && a.core == b.core;
+        while k > 0 && same(&t.info[path[k]], &t.info[path[k - 1]]) {
+            k -= 1;
+        }
+        k
+    };
+    let named = named.map(first_of_run);
+    let m = named.unwrap_or(m);
+    let Some(u) = m.checked_sub(1).map(first_of_run) else {
         return Err(fail(format!(
             "the {what} is too short: only '{}' between '{}' and '{}'",
             t.name(path[m]),
@@ -413,6 +473,100 @@ mod tests {
                 "rtibia", "rfoot", "lfemur", "ltibia", "lfoot"
             ]
         );
+    }
+
+    #[test]
+    fn rigify_split_segments_and_a_head_named_spine() {
+        let mut rows = vec![("DEF-spine", "")];
+        let spine =
+            ["DEF-spine.001", "DEF-spine.002", "DEF-spine.003", "DEF-spine.004", "DEF-spine.005", "DEF-spine.006"];
+        let mut parent = "DEF-spine";
+        for j in spine {
+            rows.push((j, parent));
+            parent = j;
+        }
+        rows.push(("DEF-spine.006_end", "DEF-spine.006"));
+        let limbs = [
+            ("DEF-pelvis.L", "DEF-spine"),
+            ("DEF-thigh.L", "DEF-spine"),
+            ("DEF-thigh.L.001", "DEF-thigh.L"),
+            ("DEF-shin.L", "DEF-thigh.L.001"),
+            ("DEF-shin.L.001", "DEF-shin.L"),
+            ("DEF-foot.L", "DEF-shin.L.001"),
+            ("DEF-toe.L", "DEF-foot.L"),
+            ("DEF-shoulder.L", "DEF-spine.003"),
+            ("DEF-upper_arm.L", "DEF-shoulder.L"),
+            ("DEF-upper_arm.L.001", "DEF-upper_arm.L"),
+            ("DEF-forearm.L", "DEF-upper_arm.L.001"),
+            ("DEF-forearm.L.001", "DEF-forearm.L"),
+            ("DEF-hand.L", "DEF-forearm.L.001"),
+            ("DEF-hand.L_end", "DEF-hand.L"),
+        ];
+        let right: Vec<(String, String)> =
+            limbs.iter().map(|(n, p)| (n.replace(".L", ".R"), p.replace(".L", ".R"))).collect();
+        rows.extend(limbs);
+        rows.extend(right.iter().map(|(n, p)| (n.as_str(), p.as_str())));
+        let s = tree(&rows);
+        let a = match_skeleton(&s).expect("match");
+        assert_eq!(
+            names(&s, &a),
+            [
+                "DEF-spine",
+                "DEF-spine.003",
+                "DEF-spine.006",
+                "DEF-upper_arm.R",
+                "DEF-forearm.R",
+                "DEF-hand.R",
+                "DEF-upper_arm.L",
+                "DEF-forearm.L",
+                "DEF-hand.L",
+                "DEF-thigh.R",
+                "DEF-shin.R",
+                "DEF-foot.R",
+                "DEF-thigh.L",
+                "DEF-shin.L",
+                "DEF-foot.L"
+            ]
+        );
+        assert!(a.why[Site::Head.default_index()].contains("no joint is named like a head"), "{:?}", a.why);
+    }
+
+    #[test]
+    fn unreal_ik_bones_beside_the_body_are_not_hands_or_feet() {
+        let mut rows = vec![
+            ("root", ""),
+            ("pelvis", "root"),
+            ("spine_01", "pelvis"),
+            ("spine_02", "spine_01"),
+            ("neck_01", "spine_02"),
+            ("head", "neck_01"),
+        ];
+        let limbs = [
+            ("clavicle_l", "spine_02"),
+            ("upperarm_l", "clavicle_l"),
+            ("upperarm_twist_01_l", "upperarm_l"),
+            ("lowerarm_l", "upperarm_l"),
+            ("hand_l", "lowerarm_l"),
+            ("thigh_l", "pelvis"),
+            ("calf_l", "thigh_l"),
+            ("foot_l", "calf_l"),
+            ("ball_l", "foot_l"),
+            ("ik_foot_l", "ik_foot_root"),
+            ("ik_hand_l", "ik_hand_gun"),
+        ];
+        rows.extend([("ik_foot_root", "root"), ("ik_hand_root", "root"), ("ik_hand_gun", "ik_hand_root")]);
+        let right: Vec<(String, String)> =
+            limbs.iter().map(|(n, p)| (n.replace("_l", "_r"), p.replace("_l", "_r"))).collect();
+        // Parents first: the IK roots were pushed above.
+        let all: Vec<(&str, &str)> =
+            limbs.iter().copied().chain(right.iter().map(|(n, p)| (n.as_str(), p.as_str()))).collect();
+        rows.extend(all);
+        let s = tree(&rows);
+        let a = match_skeleton(&s).expect("match");
+        let n = names(&s, &a);
+        assert_eq!(&n[..3], ["pelvis", "spine_02", "head"]);
+        assert_eq!(&n[3..6], ["upperarm_r", "lowerarm_r", "hand_r"]);
+        assert_eq!(&n[12..], ["thigh_l", "calf_l", "foot_l"]);
     }
 
     #[test]

@@ -6,7 +6,8 @@
 //! tool prefixes (`mixamorig`, `Bip01`, `Character1`, `joint`, rigify's `DEF`/`ORG`/`MCH`)
 //! are dropped; a token `l`/`left` or `r`/`right` anywhere gives the side (a CMU-style
 //! glued side letter, `lfemur`, too); the rest, joined, is matched against segment
-//! synonyms. The [`super::matcher`] decides from the hierarchy; names only tell sides and
+//! synonyms. A token `ik`, `ctrl`, `control`, `target`, `pole`, `goal` or `locator` makes
+//! the joint a [`Segment::Control`], whatever else it says. The [`super::matcher`] decides from the hierarchy; names only tell sides and
 //! settle ambiguity.
 
 /// Left or right, as the name says.
@@ -37,6 +38,9 @@ pub enum Segment {
     Toe,
     /// Twist or roll helpers beside the chain (`upperarm_twist_01_l`, `LeftForeArmRoll`).
     Twist,
+    /// IK targets, poles and controls (`ik_foot_l`, `ik_hand_gun`, `foot_ctrl.L`): named
+    /// like a body part but not on the body's chains (Unreal hangs them off its ground root).
+    Control,
 }
 
 /// What a joint's name tells.
@@ -51,6 +55,9 @@ pub struct NameInfo {
 /// Tool prefixes that say nothing about the bone.
 const PREFIXES: [&str; 12] =
     ["mixamorig", "bip", "character", "joint", "jnt", "def", "org", "mch", "bone", "bn", "b", "biped"];
+
+/// Words that make a joint an IK target or a control, not a bone of the body.
+const CONTROL: [&str; 8] = ["ik", "ctrl", "control", "target", "pole", "goal", "locator", "effector"];
 
 /// Words that may follow a glued CMU-style side letter (`lfemur`, `rhand`).
 const GLUED: [&str; 16] = [
@@ -126,7 +133,8 @@ pub fn info(name: &str) -> NameInfo {
             }
         }
     }
-    let segment = segment_of(&core, side.is_some());
+    let control = toks.iter().any(|t| CONTROL.contains(&t.as_str()));
+    let segment = if control { Some(Segment::Control) } else { segment_of(&core, side.is_some()) };
     NameInfo { core, side, segment }
 }
 
@@ -277,6 +285,16 @@ mod tests {
             }
             assert_eq!(seg(name), (None, Some(segment)), "{name}");
         }
+    }
+
+    #[test]
+    fn ik_targets_and_controls_are_not_body_parts() {
+        for name in ["ik_foot_l", "ik_foot_root", "ik_hand_gun", "ik_hand_r", "foot_ctrl.L", "HandIK_R", "KneePole_L"] {
+            assert_eq!(info(name).segment, Some(Segment::Control), "{name}");
+        }
+        // Words that merely contain the letters stay body parts.
+        assert_eq!(info("Spike_L").segment, None);
+        assert_eq!(info("hand_l").segment, Some(Segment::Hand));
     }
 
     #[test]

@@ -419,8 +419,8 @@ fn index_from_store_hides_discarded_takes() {
     let dir = tempfile::tempdir().unwrap();
     let store = Store::open(dir.path()).unwrap();
     let src = |p: &str| TakeSource::Live { port: p.into() };
-    let a = store.begin_take("a", None, src("a"), None, None).unwrap();
-    let b = store.begin_take("b", None, src("b"), None, None).unwrap();
+    let a = store.begin_take("a", None, src("a"), None, &crate::site::SiteMap::default(), None).unwrap();
+    let b = store.begin_take("b", None, src("b"), None, &crate::site::SiteMap::default(), None).unwrap();
     for take in [a, b] {
         store
             .add_motion(NewMotion {

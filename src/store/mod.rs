@@ -158,7 +158,7 @@ impl Store {
         let names = tree("names")?;
         let dictionary = tree("dictionary")?;
         let has_data = !takes.is_empty() || !frames.is_empty() || !motions.is_empty();
-        schema::check(dir, &meta, has_data)?;
+        schema::check(dir, &meta, &takes, has_data)?;
 
         let last_id = |t: &sled::Tree, name: &'static str| -> Result<Option<u64>> {
             match t.last().map_err(|e| StoreError::sled(e, format_args!("reading the last {name} key")))? {

@@ -10,8 +10,10 @@ use crate::key::{KeyParams, Ranges};
 use std::path::Path;
 
 /// The layout this build reads and writes. Version 1: the trees of [`super`] as documented
-/// there, frame blocks of layout version 1 ([`super::frames`]).
-pub const SCHEMA_VERSION: u32 = 1;
+/// there, frame blocks of layout version 1 ([`super::frames`]). Version 2: take records
+/// carry their site map ([`super::TakeRecord::sites`]); a version 1 database is upgraded in
+/// place when opened ([`upgrade`]).
+pub const SCHEMA_VERSION: u32 = 2;
 
 pub(crate) const SCHEMA_KEY: &[u8] = b"schema_version";
 pub(crate) const NEXT_TAKE_KEY: &[u8] = b"next_take_id";
@@ -19,9 +21,10 @@ pub(crate) const NEXT_MOTION_KEY: &[u8] = b"next_motion_id";
 const KEY_PARAMS_KEY: &[u8] = b"key_params";
 const RANGES_KEY: &[u8] = b"ranges";
 
-/// Checks (or, for a new database, writes) the schema version. `has_data` tells whether any
-/// record tree holds data: data without a version is not a buyofu database of any version.
-pub(crate) fn check(dir: &Path, meta: &sled::Tree, has_data: bool) -> Result<()> {
+/// Checks (or, for a new database, writes) the schema version, upgrading an older one.
+/// `has_data` tells whether any record tree holds data: data without a version is not a
+/// buyofu database of any version.
+pub(crate) fn check(dir: &Path, meta: &sled::Tree, takes: &sled::Tree, has_data: bool) -> Result<()> {
     let stored = meta.get(SCHEMA_KEY).map_err(|e| StoreError::sled(e, "reading the schema version"))?;
     let Some(v) = stored else {
         if has_data {
@@ -49,6 +52,37 @@ pub(crate) fn check(dir: &Path, meta: &sled::Tree, has_data: bool) -> Result<()>
             msg: "version 0 was never written by any build".into(),
         });
     }
+    if found == 1 {
+        upgrade(meta, takes)?;
+    }
+    Ok(())
+}
+
+/// Version 1 → 2: every take record rewritten with the default site map, and the version,
+/// in one sled transaction over both trees (a crash leaves version 1 whole, and the next
+/// open upgrades again).
+fn upgrade(meta: &sled::Tree, takes: &sled::Tree) -> Result<()> {
+    use super::take::TakeRecordV1;
+    use sled::Transactional;
+    let mut new = Vec::new();
+    for kv in takes.iter() {
+        let (k, v) = kv.map_err(|e| StoreError::sled(e, "reading takes for the schema upgrade"))?;
+        let old: TakeRecordV1 = codec::decode("takes", &k, &v)?;
+        new.push((k, codec::encode(&old.upgrade(), "an upgraded take record")?));
+    }
+    (meta, takes)
+        .transaction(|(m, t)| {
+            for (k, v) in &new {
+                t.insert(k, v.as_slice())?;
+            }
+            m.insert(SCHEMA_KEY, &SCHEMA_VERSION.to_le_bytes())?;
+            Ok(())
+        })
+        .map_err(|e: sled::transaction::TransactionError<()>| match e {
+            sled::transaction::TransactionError::Storage(e) => StoreError::sled(e, "upgrading the schema"),
+            sled::transaction::TransactionError::Abort(()) => unreachable!("the upgrade never aborts"),
+        })?;
+    meta.flush().map_err(|e| StoreError::sled(e, "flushing the schema upgrade"))?;
     Ok(())
 }
 

@@ -10,6 +10,7 @@ use super::error::{Result, StoreError};
 use super::frames;
 use super::ids::TakeId;
 use super::{Inner, Store};
+use crate::site::SiteMap;
 use crate::standardize::Calibration;
 use crate::time::utc_now_ms;
 use serde::{Deserialize, Serialize};
@@ -81,6 +82,67 @@ pub struct TakeRecord {
     /// The peer (Unix uid on the control socket) that started it.
     pub uid: Option<u32>,
     pub gaps: Vec<Gap>,
+    /// Sensor index → site of its raw frames (the configured `tracker.sites` of a live take,
+    /// the readers' default order for an imported file): every recomputation from the raw
+    /// frames (re-keying, cutting, naming) standardizes with this map, not today's
+    /// configuration. Schema 2; takes of schema 1 were upgraded with the default map.
+    pub sites: SiteMap,
+}
+
+/// A take record of schema 1 (before `sites`), for the upgrade only.
+#[derive(Deserialize)]
+#[cfg_attr(test, derive(Serialize))]
+pub(crate) struct TakeRecordV1 {
+    id: TakeId,
+    actor: String,
+    label: Option<String>,
+    source: TakeSource,
+    calibration: Option<Calibration>,
+    started_ms: i64,
+    stopped_ms: Option<i64>,
+    state: TakeState,
+    frames: u64,
+    uid: Option<u32>,
+    gaps: Vec<Gap>,
+}
+
+impl TakeRecordV1 {
+    /// Schema 1 kept no site map; its `rekey` always standardized with the default one, so
+    /// that is the map its keys were last computed with.
+    pub(crate) fn upgrade(self) -> TakeRecord {
+        TakeRecord {
+            id: self.id,
+            actor: self.actor,
+            label: self.label,
+            source: self.source,
+            calibration: self.calibration,
+            started_ms: self.started_ms,
+            stopped_ms: self.stopped_ms,
+            state: self.state,
+            frames: self.frames,
+            uid: self.uid,
+            gaps: self.gaps,
+            sites: SiteMap::default(),
+        }
+    }
+
+    /// The schema 1 record of `r` (tests write schema 1 databases with it).
+    #[cfg(test)]
+    pub(crate) fn of(r: TakeRecord) -> TakeRecordV1 {
+        TakeRecordV1 {
+            id: r.id,
+            actor: r.actor,
+            label: r.label,
+            source: r.source,
+            calibration: r.calibration,
+            started_ms: r.started_ms,
+            stopped_ms: r.stopped_ms,
+            state: r.state,
+            frames: r.frames,
+            uid: r.uid,
+            gaps: r.gaps,
+        }
+    }
 }
 
 impl Store {
@@ -91,6 +153,7 @@ impl Store {
         label: Option<&str>,
         source: TakeSource,
         calibration: Option<Calibration>,
+        sites: &SiteMap,
         uid: Option<u32>,
     ) -> Result<TakeId> {
         let id = TakeId(self.inner.take_ids.next()?);
@@ -106,6 +169,7 @@ impl Store {
             frames: 0,
             uid,
             gaps: Vec::new(),
+            sites: sites.clone(),
         };
         codec::put(&self.inner.takes, TREE, &id.to_be_bytes(), &rec)?;
         self.inner.flush()?;

@@ -36,7 +36,15 @@ fn small_blocks(dir: &std::path::Path, n: u16) -> Store {
 }
 
 fn live_take(s: &Store) -> TakeId {
-    s.begin_take("actor", None, TakeSource::Live { port: "/dev/ttyUSB0".into() }, None, Some(1000)).unwrap()
+    s.begin_take(
+        "actor",
+        None,
+        TakeSource::Live { port: "/dev/ttyUSB0".into() },
+        None,
+        &crate::site::SiteMap::default(),
+        Some(1000),
+    )
+    .unwrap()
 }
 
 fn calibration() -> Calibration {
@@ -85,7 +93,16 @@ fn take_records_round_trip() {
     let s = Store::open(dir.path()).unwrap();
     let src = TakeSource::File { path: "/data/kata/heian1.bvh".into(), digest: "sha256:00ff".into() };
     let before = crate::time::utc_now_ms();
-    let id = s.begin_take("Ann", Some("heian shodan"), src.clone(), Some(calibration()), Some(42)).unwrap();
+    let id = s
+        .begin_take(
+            "Ann",
+            Some("heian shodan"),
+            src.clone(),
+            Some(calibration()),
+            &crate::site::SiteMap::default(),
+            Some(42),
+        )
+        .unwrap();
     let r = s.take(id).unwrap().unwrap();
     assert_eq!(r.id, id);
     assert_eq!(r.actor, "Ann");
@@ -275,6 +292,53 @@ fn purge_only_discarded_takes() {
     assert_eq!(s.motion_count(), 1);
     // The purged id is not handed out again.
     assert!(live_take(&s) > keep);
+}
+
+/// A database of schema 1 (take records without a site map) opens upgraded: every take
+/// gets the default map, every other record and frame is as it was, and the version is 2.
+#[test]
+fn schema_1_databases_are_upgraded_in_place() {
+    let dir = tmp();
+    let (want, frames) = {
+        let s = Store::open(dir.path()).unwrap();
+        let a = live_take(&s);
+        let mut w = s.frame_writer(a).unwrap();
+        for k in 0..40 {
+            w.append(k, &frame(k, 15)).unwrap();
+        }
+        w.close().unwrap();
+        s.begin_take(
+            "b",
+            Some("second"),
+            TakeSource::File { path: "x.bvh".into(), digest: "d".into() },
+            Some(calibration()),
+            &crate::site::SiteMap::default(),
+            None,
+        )
+        .unwrap();
+        // Write the records as schema 1 wrote them.
+        for rec in s.takes().unwrap() {
+            let old = codec::encode(&take::TakeRecordV1::of(rec.clone()), "v1").unwrap();
+            s.inner.takes.insert(rec.id.to_be_bytes(), old).unwrap();
+        }
+        schema::write_version(&s.inner.meta, 1).unwrap();
+        s.inner.flush().unwrap();
+        (vec![(a, "actor".to_string()), (TakeId(a.0 + 1), "b".to_string())], all_frames(&s, a))
+    };
+    let s = Store::open(dir.path()).unwrap();
+    let got = s.takes().unwrap();
+    assert_eq!(got.len(), 2);
+    for (g, (id, actor)) in got.iter().zip(&want) {
+        assert_eq!((g.id, &g.actor), (*id, actor));
+        assert_eq!(g.sites, crate::site::SiteMap::default());
+    }
+    assert_eq!(got[1].calibration, Some(calibration()));
+    assert_eq!(all_frames(&s, got[0].id), frames);
+    let v = s.inner.meta.get(schema::SCHEMA_KEY).unwrap().unwrap();
+    assert_eq!(u32::from_le_bytes(v[..].try_into().unwrap()), 2);
+    drop(s);
+    // Opening again is a no-op.
+    assert_eq!(Store::open(dir.path()).unwrap().takes().unwrap(), got);
 }
 
 #[test]

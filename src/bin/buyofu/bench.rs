@@ -240,7 +240,14 @@ fn ingest(seconds: f64, json: bool) -> anyhow::Result<ExitCode> {
     let birds: Vec<u8> = (2..=16).collect();
     let layout = RecordLayout { format: Format::PositionAngles, button: false, group: true };
     let start = Instant::now();
-    let take = store.begin_take("bench", Some("ingest"), TakeSource::Live { port: "bench".into() }, Some(cal), None)?;
+    let take = store.begin_take(
+        "bench",
+        Some("ingest"),
+        TakeSource::Live { port: "bench".into() },
+        Some(cal),
+        &SiteMap::default(),
+        None,
+    )?;
     let mut ingest = Ingest::new(&store, take, &cfg, &model, cal, &SiteMap::default(), None)?;
     let mut lexer = FlockLexer::new(layout, Codec::new(flock::FULL_SCALE_ERC_IN), &birds)?;
     // As in the daemon: decoding on one thread, the pipeline and sled on another, frames

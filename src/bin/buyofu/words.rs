@@ -148,7 +148,16 @@ mod tests {
     fn db() -> tempfile::TempDir {
         let dir = tempfile::tempdir().unwrap();
         let store = Store::open(dir.path()).unwrap();
-        let t = store.begin_take("a", None, TakeSource::Live { port: "/dev/null".into() }, None, None).unwrap();
+        let t = store
+            .begin_take(
+                "a",
+                None,
+                TakeSource::Live { port: "/dev/null".into() },
+                None,
+                &buyofu::site::SiteMap::default(),
+                None,
+            )
+            .unwrap();
         for (part, name, key) in [
             (Part::RightArm, "SeikenChudanTsuki > ChudanYokoUke", "ABCDEABCDEABCDEABCDEABCDEABCDE"),
             (Part::RightArm, "SeikenChudanTsuki", "ABCDEABCDEABCDEABCDEABCDEABCDE"),
