@@ -9,7 +9,10 @@
 //! shin the foot's, the thigh the shin's. Names ([`super::names`]) only pick the three kinds
 //! of end joint (head, hands, feet), tell left from right, skip twist and roll helpers that
 //! sit in a chain, and settle the one real ambiguity (a CMU `wrist` between forearm and
-//! hand: the named forearm wins over the hand's parent).
+//! hand: the named forearm wins over the hand's parent). A segment split in numbered parts
+//! (rigify's `upper_arm.L`, `upper_arm.L.001`) counts from its first part; a skeleton that
+//! names no head (rigify's head is `DEF-spine.006`) takes the top of the one unbranched
+//! chain above where the arms branch; IK targets and controls (`ik_foot_l`) are never ends.
 //!
 //! Every choice is recorded with its reason, for `buyofu inspect`.
 
