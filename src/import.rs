@@ -191,7 +191,7 @@ impl Importer<'_> {
                 Some((s, e)) => (rec.frame_of(s), rec.frame_of(e).min(total)),
                 None => (0, total),
             };
-            ingest.supply(r.part, start, end, self.names.then(|| r.name.clone()));
+            ingest.supply(r.part, start, end, self.names.then(|| r.name.clone()), None);
             cut.push(CutRow { take, part: r.part, start, end, name: r.name.clone() });
         }
         for (i, f) in rec.frames.iter().enumerate() {

@@ -322,7 +322,7 @@ impl Capture {
         let mut at = None;
         let mut std = None;
         if let Some(t) = &mut self.take {
-            match t.push(&self.setup.store, &f, &mut self.out) {
+            match t.push(&f, &mut self.out) {
                 Ok(seq) => at = Some((t.id, seq)),
                 Err(e) => {
                     let id = t.id;
@@ -392,9 +392,8 @@ impl Capture {
 
     /// Periodic work: the 200 ms flush, the calibration deadline.
     fn tick(&mut self) {
-        let store = self.setup.store.clone();
         if let Some(t) = &mut self.take {
-            if let Err(e) = t.maybe_flush(&store, self.flush, &mut self.out) {
+            if let Err(e) = t.maybe_flush(self.flush, &mut self.out) {
                 let id = t.id;
                 self.fault(&format!("take {id}: flushing frames"), e);
             }
@@ -471,7 +470,7 @@ impl Capture {
             .map_err(ProtoError::internal)?;
         let rec = store.take(id).map_err(ProtoError::internal)?.ok_or_else(|| ProtoError::internal("take vanished"))?;
         let cfg = self.pipeline_cfg();
-        let live = match LiveTake::new(&store, &rec, &cfg, &self.setup.model, &self.setup.sites) {
+        let live = match LiveTake::new(&store, &rec, &cfg, &self.setup.model) {
             Ok(l) => l,
             Err(e) => {
                 // Nothing was recorded: throw the empty take away rather than leave it open.
@@ -560,7 +559,6 @@ impl Capture {
     }
 
     fn mark(&mut self, part: Option<Part>) -> CmdResult {
-        let store = self.setup.store.clone();
         let Some(t) = &mut self.take else {
             return Err(ProtoError::new(Code::NoOpenTake, "mark: no take is open (take.start first)"));
         };
@@ -571,7 +569,7 @@ impl Capture {
             ));
         }
         let before = self.out.len();
-        let at = t.mark(&store, part, &mut self.out).map_err(ingest_err)?;
+        let at = t.mark(part, &mut self.out).map_err(ingest_err)?;
         let ids: Vec<u64> = self.out[before..].iter().map(|m| m.id.0).collect();
         let take = t.id;
         self.publish_motions();
@@ -593,7 +591,6 @@ impl Capture {
         name: &str,
         uid: Option<u32>,
     ) -> CmdResult {
-        let store = self.setup.store.clone();
         if let Some(t) = self.take.as_mut().filter(|t| t.id == take) {
             if to > t.next_seq() {
                 // Frames still to come: the pipeline cuts the range when its last arrives.
@@ -623,7 +620,7 @@ impl Capture {
             }
             // Every frame is here: write them; the handler cuts from the stored frames (off
             // this thread: a long range takes a while to read).
-            t.flush(&store, &mut self.out).map_err(ingest_err)?;
+            t.flush(&mut self.out).map_err(ingest_err)?;
             self.publish_motions();
         }
         Ok(Reply::new(FLUSHED, Default::default()))
@@ -704,7 +701,7 @@ impl Capture {
         let store = self.setup.store.clone();
         if let Some(t) = self.take.as_mut().filter(|t| t.actor == actor && !t.cutting()) {
             store.set_calibration(t.id, cal).map_err(ProtoError::internal)?;
-            t.start_cutting(cal, &cfg, &self.setup.model, &self.setup.sites).map_err(ingest_err)?;
+            t.start_cutting(cal, &cfg, &self.setup.model).map_err(ingest_err)?;
             f.insert("take".into(), Value::from(t.id.0));
             f.insert("cutting_from".into(), Value::from(t.next_seq()));
         }
@@ -715,7 +712,7 @@ impl Capture {
         let store = self.setup.store.clone();
         let mut f = fields! { "take" => Value::Null, "frames" => 0 };
         if let Some(t) = &mut self.take {
-            t.flush(&store, &mut self.out).map_err(ingest_err)?;
+            t.flush(&mut self.out).map_err(ingest_err)?;
             f = fields! { "take" => t.id.0, "frames" => t.next_seq() };
         }
         store.flush().map_err(ProtoError::internal)?;

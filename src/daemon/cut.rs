@@ -114,31 +114,19 @@ pub fn name_range(
     let mut out = Vec::with_capacity(cut.len());
     for (p, (k, values)) in cut {
         let entry = NameEntry { name: name.to_string(), uid, ms };
-        let id = store
-            .add_motion(NewMotion {
+        let rec = store
+            .insert_motion(NewMotion {
                 take: take.id,
                 part: p,
                 start: from,
                 end: to,
                 source: BoundarySource::Label,
-                key: k.clone(),
+                key: k,
                 values,
                 name: Some(entry),
             })
             .map_err(store_err)?;
-        out.push(MotionRecord {
-            id,
-            take: take.id,
-            part: p,
-            start: from,
-            end: to,
-            source: BoundarySource::Label,
-            key: k,
-            values: Vec::new(),
-            name: Some(name.to_string()),
-            named_by: uid,
-            named_ms: Some(ms),
-        });
+        out.push(rec);
     }
     store.flush().map_err(store_err)?;
     Ok(out)

@@ -127,9 +127,16 @@ fn check_name(take: TakeId, name: &str) -> Result<()> {
 }
 
 impl Store {
-    /// Stores a basic motion of an existing, not discarded take. Visible to readers at once;
-    /// durable with the caller's next flush.
+    /// Stores a basic motion of an existing, not discarded take and returns its id
+    /// ([`Store::insert_motion`] returns the whole record).
     pub fn add_motion(&self, m: NewMotion) -> Result<MotionId> {
+        self.insert_motion(m).map(|r| r.id)
+    }
+
+    /// Stores a basic motion of an existing, not discarded take and returns the record as
+    /// stored (what watchers and the search catalog are given). Visible to readers at once;
+    /// durable with the caller's next flush.
+    pub fn insert_motion(&self, m: NewMotion) -> Result<MotionRecord> {
         let take = self.take(m.take)?.ok_or(StoreError::NoTake(m.take))?;
         if take.state == TakeState::Discarded {
             return Err(StoreError::TakeDiscarded(m.take));
@@ -175,7 +182,7 @@ impl Store {
         }
         i.motions_by_take.insert(index, &[]).map_err(|e| StoreError::sled(e, doing()))?;
         i.motions.insert(key, bytes).map_err(|e| StoreError::sled(e, doing()))?;
-        Ok(id)
+        Ok(rec)
     }
 
     pub fn motion(&self, id: MotionId) -> Result<Option<MotionRecord>> {
