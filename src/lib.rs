@@ -36,6 +36,7 @@ pub mod name;
 pub mod part;
 pub mod pattern;
 pub mod pipeline;
+pub mod range;
 pub mod rawlog;
 pub mod recording;
 pub mod rekey;

@@ -1,10 +1,10 @@
 //! Re-keying: every key recomputed from the raw frames with new `n` and `m`, keeping the
 //! motions' ids, boundaries and names (raw first makes this possible).
 
-use crate::frame::Frame;
 use crate::key::{self, KeyParams, Ranges};
 use crate::pipeline::PipelineConfig;
-use crate::standardize::{StandardModel, Standardizer, StdFrame};
+use crate::range::{RangeError, Standardized};
+use crate::standardize::StandardModel;
 use crate::store::{Store, StoreError, TakeState};
 
 #[derive(Debug, thiserror::Error)]
@@ -13,6 +13,8 @@ pub enum RekeyError {
     Store(#[from] StoreError),
     #[error(transparent)]
     Key(#[from] key::KeyError),
+    #[error(transparent)]
+    Range(#[from] RangeError),
 }
 
 /// What a re-keying did.
@@ -43,28 +45,15 @@ pub fn rekey(
             continue;
         }
         report.takes += 1;
-        let Some(cal) = take.calibration else {
+        if take.calibration.is_none() {
             report.skipped += motions.len();
             continue;
-        };
-        // The take's own sensor order, whatever the configuration says today.
-        let mut std = Standardizer::new(model, cal, &take.sites, cfg.upper_frame);
-        let mut first = None;
-        let mut frames: Vec<StdFrame> = Vec::new();
-        for r in store.frames(take.id) {
-            let (seq, f): (u64, Frame) = r?;
-            let base = *first.get_or_insert(seq);
-            let i = (seq - base) as usize;
-            frames.resize(i + 1, StdFrame::default());
-            std.standardize(&f, &mut frames[i]);
         }
-        let base = first.unwrap_or(0);
+        // The take's own calibration and sensor order, whatever the configuration says today.
+        let frames = Standardized::whole(store, &take, cfg.upper_frame, model)?;
         for m in motions {
             done += 1;
-            let get =
-                |s: u64, site| frames.get(s.wrapping_sub(base) as usize).map(|f| *f.get(site)).unwrap_or_default();
-            let sites = cfg.sites.of(m.part);
-            match key::key_of(get, m.start, m.end.saturating_sub(1), m.part, sites, &ranges, params) {
+            match frames.key(m.start, m.end, m.part, cfg.sites.of(m.part), &ranges, params) {
                 Ok((k, values)) if m.end > m.start + 1 => {
                     store.replace_key(m.id, k, values)?;
                     report.motions += 1;

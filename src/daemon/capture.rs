@@ -10,13 +10,12 @@
 
 use super::actors::{ActorBook, ActorEntry};
 use super::config::Config;
+use super::event::{CaptureHandle, Cmd, Event, LiveFrame, Op, Shared};
 use super::json;
 use super::live::LiveTake;
 use super::protocol::{CmdResult, Code, ProtoError, Reply};
 use crate::fields;
 use crate::frame::{Frame, MAX_SENSORS};
-use crate::ingest::IngestError;
-use crate::key::KeyParams;
 use crate::link::{DeviceNotice, LinkEvent, LinkStats};
 use crate::part::Part;
 use crate::pipeline::PipelineConfig;
@@ -27,149 +26,10 @@ use crate::time::{rfc3339_ms, utc_now_ms};
 use crossbeam_channel::{Receiver, Sender};
 use serde_json::Value;
 use std::collections::VecDeque;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, RwLock};
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, RwLock};
 use std::time::{Duration, Instant};
 use tokio::sync::broadcast;
-
-/// A frame as watchers and `poll` see it.
-#[derive(Clone, Copy, Debug)]
-pub struct LiveFrame {
-    /// The take it was stored in, and its seq there (none between takes).
-    pub take: Option<(TakeId, u64)>,
-    /// UTC ms when the pipeline thread took it.
-    pub ms: i64,
-    pub frame: Frame,
-    /// Standardized with the take's calibration (or, between takes, with the calibration
-    /// of the actor last calibrated or recorded); none without one.
-    pub std: Option<StdFrame>,
-}
-
-/// What the pipeline thread publishes.
-#[derive(Clone, Debug)]
-#[allow(clippy::large_enum_variant)]
-pub enum Event {
-    Frame(LiveFrame),
-    Motion(Arc<MotionRecord>),
-    Device { notice: DeviceNotice, ms: i64 },
-}
-
-/// State the sockets read without asking the pipeline thread.
-#[derive(Debug, Default)]
-pub struct Shared {
-    latest: Mutex<Option<LiveFrame>>,
-    /// Id of the open take; 0: none.
-    open_take: AtomicU64,
-    /// Frames per second measured over the last second, ×1000.
-    rate_milli: AtomicU64,
-    /// Monotonic ns of the last frame.
-    last_frame_ns: AtomicU64,
-    pub stopping: AtomicBool,
-}
-
-impl Shared {
-    pub fn latest(&self) -> Option<LiveFrame> {
-        self.latest.lock().map(|l| *l).unwrap_or(None)
-    }
-
-    pub fn open_take(&self) -> Option<TakeId> {
-        match self.open_take.load(Ordering::Acquire) {
-            0 => None,
-            id => Some(TakeId(id)),
-        }
-    }
-
-    /// The measured frame rate (0 when no frame came for two seconds).
-    pub fn frame_rate(&self) -> f64 {
-        let last = self.last_frame_ns.load(Ordering::Relaxed);
-        if last == 0 || crate::frame::monotonic_ns().saturating_sub(last) > 2_000_000_000 {
-            return 0.0;
-        }
-        self.rate_milli.load(Ordering::Relaxed) as f64 / 1000.0
-    }
-}
-
-/// What the control socket asks of the pipeline thread.
-#[derive(Debug)]
-pub enum Op {
-    TakeStart {
-        actor: String,
-        label: Option<String>,
-        uid: Option<u32>,
-    },
-    TakeStop,
-    /// Discard a take that is (or was, a moment ago) the open one.
-    Discard {
-        take: TakeId,
-    },
-    Mark {
-        part: Option<Part>,
-    },
-    /// Name frames `[from, to)` of the open take: supplied to its pipeline when frames are
-    /// still to come, else its frames are written and the reply is [`FLUSHED`].
-    NameRange {
-        take: TakeId,
-        part: Option<Part>,
-        from: u64,
-        to: u64,
-        name: String,
-        uid: Option<u32>,
-    },
-    Calibrate {
-        actor: String,
-        uid: Option<u32>,
-    },
-    Status,
-    Flush,
-    /// Re-keying may start only with no take open; takes cannot start while it runs.
-    BeginRekey,
-    EndRekey {
-        params: Option<KeyParams>,
-    },
-    /// Close the open take and stop.
-    Shutdown,
-}
-
-struct Cmd {
-    op: Op,
-    reply: Sender<CmdResult>,
-}
-
-/// The sockets' end of the pipeline thread.
-#[derive(Clone)]
-pub struct CaptureHandle {
-    tx: Sender<Cmd>,
-    pub shared: Arc<Shared>,
-}
-
-impl CaptureHandle {
-    /// Sends `op` and waits up to `timeout` for the reply (call from a blocking context).
-    pub fn call(&self, op: Op, timeout: Duration) -> CmdResult {
-        if self.shared.stopping.load(Ordering::Relaxed) && !matches!(op, Op::Shutdown) {
-            return Err(ProtoError::new(Code::ShuttingDown, "the daemon is stopping"));
-        }
-        let (reply, rx) = crossbeam_channel::bounded(1);
-        self.tx.try_send(Cmd { op, reply }).map_err(|e| match e {
-            crossbeam_channel::TrySendError::Full(_) => {
-                ProtoError::new(Code::Busy, "the pipeline thread has too many commands queued; try again")
-            }
-            crossbeam_channel::TrySendError::Disconnected(_) => {
-                ProtoError::new(Code::ShuttingDown, "the pipeline thread has stopped")
-            }
-        })?;
-        rx.recv_timeout(timeout).unwrap_or_else(|e| match e {
-            crossbeam_channel::RecvTimeoutError::Timeout => {
-                Err(ProtoError::new(Code::Timeout, format!("the pipeline thread did not answer within {timeout:?}")))
-            }
-            crossbeam_channel::RecvTimeoutError::Disconnected => {
-                Err(ProtoError::new(Code::ShuttingDown, "the pipeline thread has stopped"))
-            }
-        })
-    }
-
-    /// The ordinary timeout of a command.
-    pub const TIMEOUT: Duration = Duration::from_secs(10);
-}
 
 /// Everything the pipeline thread starts with.
 pub struct CaptureSetup {
@@ -249,10 +109,6 @@ struct Capture {
     out: Vec<MotionRecord>,
     started: Instant,
     last_error: Option<String>,
-}
-
-fn ingest_err(e: IngestError) -> ProtoError {
-    ProtoError::internal(format!("database: {e}"))
 }
 
 impl Capture {
@@ -475,7 +331,7 @@ impl Capture {
             Err(e) => {
                 // Nothing was recorded: throw the empty take away rather than leave it open.
                 let _ = store.discard_take(id);
-                return Err(ingest_err(e));
+                return Err(ProtoError::from(e));
             }
         };
         if let Some(c) = cal {
@@ -526,7 +382,7 @@ impl Capture {
         self.publish_motions();
         let rec = rec.map_err(|e| {
             self.fault(&format!("take {id}: closing"), &e);
-            ingest_err(e)
+            ProtoError::from(e)
         })?;
         if let Some(c) = rec.calibration {
             self.idle_std = Some((rec.actor.clone(), self.standardizer(c)));
@@ -550,7 +406,7 @@ impl Capture {
             self.shared.open_take.store(0, Ordering::Release);
         }
         // The store seals the writer (writing its frames) before marking the take.
-        let rec = store.discard_take(take).map_err(super::control::store_error)?;
+        let rec = store.discard_take(take).map_err(ProtoError::from)?;
         tracing::info!("take {take} discarded ({} frames kept until purged)", rec.frames);
         Ok(Reply::ack(
             "take.discard",
@@ -569,7 +425,7 @@ impl Capture {
             ));
         }
         let before = self.out.len();
-        let at = t.mark(part, &mut self.out).map_err(ingest_err)?;
+        let at = t.mark(part, &mut self.out).map_err(ProtoError::from)?;
         let ids: Vec<u64> = self.out[before..].iter().map(|m| m.id.0).collect();
         let take = t.id;
         self.publish_motions();
@@ -620,7 +476,7 @@ impl Capture {
             }
             // Every frame is here: write them; the handler cuts from the stored frames (off
             // this thread: a long range takes a while to read).
-            t.flush(&mut self.out).map_err(ingest_err)?;
+            t.flush(&mut self.out).map_err(ProtoError::from)?;
             self.publish_motions();
         }
         Ok(Reply::new(FLUSHED, Default::default()))
@@ -701,7 +557,7 @@ impl Capture {
         let store = self.setup.store.clone();
         if let Some(t) = self.take.as_mut().filter(|t| t.actor == actor && !t.cutting()) {
             store.set_calibration(t.id, cal).map_err(ProtoError::internal)?;
-            t.start_cutting(cal, &cfg, &self.setup.model).map_err(ingest_err)?;
+            t.start_cutting(cal, &cfg, &self.setup.model).map_err(ProtoError::from)?;
             f.insert("take".into(), Value::from(t.id.0));
             f.insert("cutting_from".into(), Value::from(t.next_seq()));
         }
@@ -712,7 +568,7 @@ impl Capture {
         let store = self.setup.store.clone();
         let mut f = fields! { "take" => Value::Null, "frames" => 0 };
         if let Some(t) = &mut self.take {
-            t.flush(&mut self.out).map_err(ingest_err)?;
+            t.flush(&mut self.out).map_err(ProtoError::from)?;
             f = fields! { "take" => t.id.0, "frames" => t.next_seq() };
         }
         store.flush().map_err(ProtoError::internal)?;

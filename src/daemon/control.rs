@@ -3,11 +3,11 @@
 //! ([`Op`]); what only touches the database (naming a motion, purging, discarding a take
 //! that is not open) is done here, on the blocking pool.
 
-use super::capture::{CaptureHandle, Event, Op, FLUSHED};
+use super::call::{Call, Commands, Socket};
+use super::capture::FLUSHED;
 use super::cut;
-use super::protocol::{CmdResult, Code, ProtoError, Reply};
-use super::server::{Call, Commands, Socket};
-use crate::dictionary::DictionaryError;
+use super::event::{CaptureHandle, Event, Op};
+use super::protocol::{CmdResult, ProtoError, Reply};
 use crate::fields;
 use crate::key::KeyParams;
 use crate::store::{MotionId, MotionRecord, StoreError, TakeId};
@@ -31,28 +31,6 @@ pub fn commands() -> Commands {
         .add("flush", flush)
         .add("dictionary.rebuild", super::search::dictionary_rebuild);
     c
-}
-
-/// A store error as the client should see it.
-pub fn store_error(e: StoreError) -> ProtoError {
-    match e {
-        StoreError::NoTake(id) => ProtoError::new(Code::NoSuchTake, format!("no take {id}")),
-        StoreError::NoMotion(id) => ProtoError::new(Code::NoSuchMotion, format!("no basic motion {id}")),
-        e @ (StoreError::NotDiscarded { .. } | StoreError::TakeNotOpen { .. } | StoreError::TakeDiscarded(_)) => {
-            ProtoError::new(Code::BadState, e.to_string())
-        }
-        e @ StoreError::BadMotion { .. } => ProtoError::bad_argument(e.to_string()),
-        e => ProtoError::internal(format!("database: {e}")),
-    }
-}
-
-/// A dictionary error as the client should see it.
-pub fn dictionary_error(e: DictionaryError) -> ProtoError {
-    match e {
-        DictionaryError::Store(e) => store_error(e),
-        e @ DictionaryError::Name { .. } => ProtoError::bad_argument(format!("name: {e}")),
-        e => ProtoError::internal(format!("motion-word dictionary: {e}")),
-    }
 }
 
 /// A take left the searchable motions (discarded or purged): the index and the dictionary
@@ -85,7 +63,7 @@ fn take_discard(c: &Call<'_>) -> CmdResult {
         hide_take(c, take)?;
         return Ok(reply);
     }
-    let rec = c.ctx.store.discard_take(take).map_err(store_error)?;
+    let rec = c.ctx.store.discard_take(take).map_err(ProtoError::from)?;
     if capture(c).shared.open_take() == Some(take) {
         // Cannot happen (ids are never reused), but never leave a writer on a discarded take.
         let reply = capture(c).call(Op::Discard { take }, CaptureHandle::TIMEOUT)?;
@@ -100,9 +78,10 @@ fn take_discard(c: &Call<'_>) -> CmdResult {
 fn take_purge(c: &Call<'_>) -> CmdResult {
     c.req.allow(&["take"])?;
     let take = TakeId(c.req.u64("take")?);
-    let rec = c.ctx.store.take(take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(take)))?;
+    let rec =
+        c.ctx.store.take(take).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoTake(take)))?;
     let motions = c.ctx.store.motions_of_take(take).map(|m| m.len()).unwrap_or(0);
-    c.ctx.store.purge_take(take).map_err(store_error)?;
+    c.ctx.store.purge_take(take).map_err(ProtoError::from)?;
     hide_take(c, take)?;
     tracing::warn!("take {take} purged by uid {:?}: {} frames and {motions} motions deleted", c.uid, rec.frames);
     Ok(Reply::ack("take.purge", fields! { "take" => take.0, "frames" => rec.frames, "motions" => motions }))
@@ -121,13 +100,15 @@ fn name(c: &Call<'_>) -> CmdResult {
         let id = MotionId(r.u64("motion")?);
         let name = r.str("name")?.trim().to_string();
         let store = &c.ctx.store;
-        let before = store.motion(id).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoMotion(id)))?;
+        let before =
+            store.motion(id).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoMotion(id)))?;
         let ms = utc_now_ms();
         // Through the dictionary: it subtracts the old name's counts before adding the new
         // one's, which needs the old name, so it must see the change before the store does.
-        c.ctx.catalog.name_motion(store, id, &name, c.uid, ms).map_err(dictionary_error)?;
-        let history = store.name_history(id).map_err(store_error)?;
-        let rec = store.motion(id).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoMotion(id)))?;
+        c.ctx.catalog.name_motion(store, id, &name, c.uid, ms).map_err(ProtoError::from)?;
+        let history = store.name_history(id).map_err(ProtoError::from)?;
+        let rec =
+            store.motion(id).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoMotion(id)))?;
         run_hooks(c, &[rec]);
         tracing::info!("motion {id} named {name:?} by uid {:?}", c.uid);
         return Ok(Reply::ack(
@@ -158,7 +139,7 @@ fn name(c: &Call<'_>) -> CmdResult {
         )));
     }
     let store = &c.ctx.store;
-    store.take(take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(take)))?;
+    store.take(take).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoTake(take)))?;
     let open = capture(c).shared.open_take() == Some(take);
     let reply = if open {
         let op = Op::NameRange { take, part, from, to, name: name.clone(), uid: c.uid };
@@ -168,7 +149,8 @@ fn name(c: &Call<'_>) -> CmdResult {
     };
     let reply = if reply.class == FLUSHED {
         // Every frame of the range is stored (the open take's were just written).
-        let rec = store.take(take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(take)))?;
+        let rec =
+            store.take(take).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoTake(take)))?;
         let cfg = c.ctx.pipeline();
         let stored = cut::name_range(store, &rec, part, from, to, &name, c.uid, &cfg, &c.ctx.model)?;
         let ids: Vec<u64> = stored.iter().map(|m| m.id.0).collect();

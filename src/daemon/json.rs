@@ -4,8 +4,9 @@
 //! `[x, y, z, w]`; raw frames in the tracker frame (+X forward, +Y right, +Z down),
 //! standardized ones per site in the standardized frames (+Z up). Times are UTC RFC 3339.
 
-use super::capture::LiveFrame;
+use super::event::LiveFrame;
 use crate::frame::Frame;
+use crate::range::Standardized;
 use crate::site::{Site, SiteMap};
 use crate::standardize::{Calibration, StdFrame};
 use crate::store::{MotionRecord, NameEntry, TakeRecord};
@@ -191,19 +192,23 @@ pub fn frame_value(live: &LiveFrame, kind: Kind, sites: &SiteMap) -> Value {
 
 /// Raw stored frames as an array of `{"seq":…,"sensors":[…]}` (for `motion`).
 pub fn raw_frames_value(frames: &[(u64, Frame)], sites: &SiteMap) -> Value {
-    frames_value(frames, |s, f| write_raw(s, f, sites))
+    frames_value(frames.len(), frames.iter().map(|(seq, f)| (*seq, f)), |s, f| write_raw(s, f, sites))
 }
 
 /// Standardized frames as an array of `{"seq":…,"sensors":[…]}`.
-pub fn std_frames_value(frames: &[(u64, StdFrame)], sites: &SiteMap) -> Value {
-    frames_value(frames, |s, f| write_std(s, f, sites))
+pub fn std_frames_value(frames: &Standardized, sites: &SiteMap) -> Value {
+    frames_value(frames.len(), frames.frames(), |s, f| write_std(s, f, sites))
 }
 
 /// Frames as an array of `{"seq":…,"sensors":…}`, each frame's sensors written by `write`.
-fn frames_value<F>(frames: &[(u64, F)], write: impl Fn(&mut String, &F)) -> Value {
-    let mut s = String::with_capacity(frames.len() * 1600 + 2);
+fn frames_value<'a, F: 'a>(
+    count: usize,
+    frames: impl Iterator<Item = (u64, &'a F)>,
+    write: impl Fn(&mut String, &F),
+) -> Value {
+    let mut s = String::with_capacity(count * 1600 + 2);
     s.push('[');
-    for (i, (seq, f)) in frames.iter().enumerate() {
+    for (i, (seq, f)) in frames.enumerate() {
         if i > 0 {
             s.push(',');
         }

@@ -17,11 +17,13 @@
 //!   from stored frames; [`actors`]: calibrations; [`json`]: the objects' shapes.
 
 pub mod actors;
+pub mod call;
 pub mod capture;
 pub mod catalog;
 pub mod config;
 pub mod control;
 pub mod cut;
+pub mod event;
 pub mod json;
 pub mod live;
 pub mod protocol;
@@ -166,7 +168,7 @@ async fn serve(
         catalog: catalog.clone(),
     };
     let (capture, thread) = capture::spawn(setup, rx).context("starting the pipeline thread")?;
-    let ctx = Arc::new(server::Ctx {
+    let ctx = Arc::new(call::Ctx {
         config: config.clone(),
         store,
         model,
@@ -177,13 +179,13 @@ async fn serve(
         events,
         catalog,
         // Motions named by range are new motions: the index and the dictionary take them.
-        named: vec![Box::new(|ctx: &server::Ctx, named: &[crate::store::MotionRecord]| ctx.catalog.committed(named))],
+        named: vec![Box::new(|ctx: &call::Ctx, named: &[crate::store::MotionRecord]| ctx.catalog.committed(named))],
     });
     let tables = Arc::new(server::Tables { control: control::commands(), query: query::commands() });
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let servers = [
-        tokio::spawn(server::serve(control_l, server::Socket::Control, ctx.clone(), tables.clone(), stop_rx.clone())),
-        tokio::spawn(server::serve(query_l, server::Socket::Query, ctx.clone(), tables, stop_rx)),
+        tokio::spawn(server::serve(control_l, call::Socket::Control, ctx.clone(), tables.clone(), stop_rx.clone())),
+        tokio::spawn(server::serve(query_l, call::Socket::Query, ctx.clone(), tables, stop_rx)),
     ];
     tracing::info!(
         "buyofud {} serving: control {}, query {}, database {}, tracker {} ({})",
@@ -209,7 +211,7 @@ async fn serve(
     // The take is closed (every frame flushed) before the link lets go of the device.
     let c = capture.clone();
     let reply =
-        tokio::task::spawn_blocking(move || c.call(capture::Op::Shutdown, std::time::Duration::from_secs(30))).await;
+        tokio::task::spawn_blocking(move || c.call(event::Op::Shutdown, std::time::Duration::from_secs(30))).await;
     match reply {
         Ok(Ok(r)) => tracing::info!("pipeline thread stopped: {:?}", r.fields.get("take")),
         Ok(Err(e)) => tracing::error!("stopping the pipeline thread: {e}"),

@@ -6,9 +6,19 @@
 //! connection is closed; every other bad request gets an `ERROR` saying what was wrong and
 //! the connection stays usable.
 
+use super::catalog::CatalogError;
+use crate::dictionary::DictionaryError;
+use crate::ingest::IngestError;
+use crate::range::RangeError;
+use crate::store::StoreError;
 use serde_json::{Map, Value};
 use std::fmt;
 use tokio::io::{AsyncBufRead, AsyncBufReadExt};
+
+/// The most items (motions, search hits) one reply lists, and how many when a request
+/// gives no `"limit"`.
+pub const MAX_LIMIT: u64 = 1000;
+pub const DEFAULT_LIMIT: u64 = 100;
 
 /// The longest request line, newline excluded.
 pub const MAX_LINE: usize = 64 * 1024;
@@ -148,6 +158,60 @@ impl fmt::Display for ProtoError {
 }
 
 impl std::error::Error for ProtoError {}
+
+// How the library's errors reach a client: one place, beside the error type.
+
+impl From<StoreError> for ProtoError {
+    fn from(e: StoreError) -> ProtoError {
+        match e {
+            StoreError::NoTake(id) => ProtoError::new(Code::NoSuchTake, format!("no take {id}")),
+            StoreError::NoMotion(id) => ProtoError::new(Code::NoSuchMotion, format!("no basic motion {id}")),
+            e @ (StoreError::NotDiscarded { .. } | StoreError::TakeNotOpen { .. } | StoreError::TakeDiscarded(_)) => {
+                ProtoError::new(Code::BadState, e.to_string())
+            }
+            e @ StoreError::BadMotion { .. } => ProtoError::bad_argument(e.to_string()),
+            e => ProtoError::internal(format!("database: {e}")),
+        }
+    }
+}
+
+impl From<DictionaryError> for ProtoError {
+    fn from(e: DictionaryError) -> ProtoError {
+        match e {
+            DictionaryError::Store(e) => e.into(),
+            e @ DictionaryError::Name { .. } => ProtoError::bad_argument(format!("name: {e}")),
+            e => ProtoError::internal(format!("motion-word dictionary: {e}")),
+        }
+    }
+}
+
+impl From<CatalogError> for ProtoError {
+    fn from(e: CatalogError) -> ProtoError {
+        match e {
+            CatalogError::Dictionary(e) => e.into(),
+            CatalogError::Index(e) => ProtoError::internal(e),
+        }
+    }
+}
+
+/// Any failure of the take's engine is the daemon's (the store under it): internal.
+impl From<IngestError> for ProtoError {
+    fn from(e: IngestError) -> ProtoError {
+        ProtoError::internal(format!("database: {e}"))
+    }
+}
+
+/// Reading a stored range: a missing frame is the client's range, a missing calibration
+/// the take's state, the store's failure the daemon's.
+impl From<RangeError> for ProtoError {
+    fn from(e: RangeError) -> ProtoError {
+        match e {
+            RangeError::Store(e) => ProtoError::internal(format!("database: {e}")),
+            e @ RangeError::NotCalibrated { .. } => ProtoError::new(Code::NotCalibrated, e.to_string()),
+            e @ (RangeError::Hole { .. } | RangeError::Beyond { .. }) => ProtoError::bad_argument(e.to_string()),
+        }
+    }
+}
 
 /// A reply: its class and its other fields (in order).
 #[derive(Clone, Debug, PartialEq)]

@@ -3,21 +3,15 @@
 //! connection itself ([`super::watch`]). Every command here only reads (a search may catch
 //! the stored motion-word dictionary up with motions named since).
 
-use super::cut;
+use super::call::{Call, Commands, Socket};
 use super::json::{self, Kind};
-use super::protocol::{CmdResult, Code, ProtoError, Reply};
+use super::protocol::{CmdResult, Code, ProtoError, Reply, DEFAULT_LIMIT, MAX_LIMIT};
 use super::search;
-use super::server::{Call, Commands, Socket};
 use crate::fields;
+use crate::range::{self, Standardized};
 use crate::store::{MotionId, MotionRecord, StoreError, TakeId};
 use crate::time::{rfc3339_ms, utc_now_ms};
 use serde_json::Value;
-
-use super::control::store_error;
-
-/// The most motions one `motions` reply holds.
-pub const MAX_LIMIT: u64 = 1000;
-pub const DEFAULT_LIMIT: u64 = 100;
 
 /// The query socket's commands; the search commands (`search`, `search.like`,
 /// `search.key`, `words`) are [`super::search`]'s.
@@ -46,23 +40,24 @@ fn motion(c: &Call<'_>) -> CmdResult {
     };
     let kind = c.req.opt_choice("frames", &["raw", "standardized"])?.and_then(Kind::parse);
     let store = &c.ctx.store;
-    let m = store.motion(id).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoMotion(id)))?;
-    let history: Vec<Value> = store.name_history(id).map_err(store_error)?.iter().map(json::name_entry).collect();
+    let m = store.motion(id).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoMotion(id)))?;
+    let history: Vec<Value> = store.name_history(id).map_err(ProtoError::from)?.iter().map(json::name_entry).collect();
     let mut f = fields! { "motion" => json::motion(&m), "history" => history };
-    let take = || store.take(m.take).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(m.take)));
+    let take =
+        || store.take(m.take).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoTake(m.take)));
     // Sensors are labelled with the take's own site map.
     match kind {
         None => {}
         Some(Kind::Raw) => {
             let take = take()?;
-            let frames = cut::raw_frames(store, m.take, m.start, m.end)?;
+            let frames = range::raw_frames(store, m.take, m.start, m.end)?;
             f.insert("kind".into(), Value::from("raw"));
             f.insert("frames".into(), json::raw_frames_value(&frames, &take.sites));
         }
         Some(Kind::Standardized) => {
             let take = take()?;
             let cfg = c.ctx.pipeline();
-            let frames = cut::std_frames(store, &take, m.start, m.end, &cfg, &c.ctx.model)?;
+            let frames = Standardized::range(store, &take, m.start, m.end, cfg.upper_frame, &c.ctx.model)?;
             f.insert("kind".into(), Value::from("standardized"));
             f.insert("frames".into(), json::std_frames_value(&frames, &take.sites));
         }
@@ -88,8 +83,8 @@ fn motions(c: &Call<'_>) -> CmdResult {
     let mut out: Vec<MotionRecord> = Vec::new();
     match take {
         Some(t) => {
-            store.take(t).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoTake(t)))?;
-            for m in store.motions_of_take(t).map_err(store_error)? {
+            store.take(t).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoTake(t)))?;
+            for m in store.motions_of_take(t).map_err(ProtoError::from)? {
                 if keep(&m) {
                     out.push(m);
                     if out.len() as u64 > limit {
@@ -99,8 +94,8 @@ fn motions(c: &Call<'_>) -> CmdResult {
             }
         }
         None => {
-            for m in store.all_motions().map_err(store_error)? {
-                let m = m.map_err(store_error)?;
+            for m in store.all_motions().map_err(ProtoError::from)? {
+                let m = m.map_err(ProtoError::from)?;
                 if keep(&m) {
                     out.push(m);
                     if out.len() as u64 > limit {
@@ -118,7 +113,7 @@ fn motions(c: &Call<'_>) -> CmdResult {
 
 fn takes(c: &Call<'_>) -> CmdResult {
     c.req.allow(&[])?;
-    let takes = c.ctx.store.takes().map_err(store_error)?;
+    let takes = c.ctx.store.takes().map_err(ProtoError::from)?;
     Ok(Reply::new("TAKES", fields! { "takes" => takes.iter().map(json::take).collect::<Vec<_>>() }))
 }
 

@@ -14,13 +14,11 @@
 //!   teacher names under a name of its own that no teacher name can have.
 //! - `limit` (1–1000, default 100) bounds the hits; `truncated` says when more matched.
 
-use super::catalog::CatalogError;
-use super::control::{dictionary_error, store_error};
 use super::json;
 use super::protocol::{CmdResult, Code, ProtoError, Reply};
 // At most MAX_LIMIT hits a reply, DEFAULT_LIMIT by default: as for `motions`.
-use super::query::{DEFAULT_LIMIT, MAX_LIMIT};
-use super::server::Call;
+use super::call::Call;
+use super::protocol::{DEFAULT_LIMIT, MAX_LIMIT};
 use crate::dictionary::Dictionary;
 use crate::fields;
 use crate::generate::{self, GenerateError, UnknownWord, SUGGESTIONS};
@@ -69,8 +67,8 @@ pub struct Source<'a> {
 fn with_source(c: &Call<'_>, f: impl FnOnce(&Source<'_>) -> CmdResult) -> CmdResult {
     let store = &c.ctx.store;
     let live = c.ctx.catalog.index();
-    let dict = c.ctx.catalog.dictionary(store).map_err(catalog_error)?;
-    let teachers = || c.ctx.catalog.teachers(store).map_err(catalog_error);
+    let dict = c.ctx.catalog.dictionary(store).map_err(ProtoError::from)?;
+    let teachers = || c.ctx.catalog.teachers(store).map_err(ProtoError::from);
     f(&Source { store, index: &live.index, dict: &dict, teachers: &teachers })
 }
 
@@ -94,13 +92,6 @@ fn common(c: &Call<'_>) -> Result<Common, ProtoError> {
     Ok(Common { target, mode, limit: limit as usize })
 }
 
-fn catalog_error(e: CatalogError) -> ProtoError {
-    match e {
-        CatalogError::Dictionary(e) => dictionary_error(e),
-        CatalogError::Index(e) => ProtoError::internal(e),
-    }
-}
-
 fn search_error(cmd: &str, e: SearchError) -> ProtoError {
     let msg = format!("{cmd}: {e}");
     match e {
@@ -115,7 +106,7 @@ fn search_error(cmd: &str, e: SearchError) -> ProtoError {
         | SearchError::BadReject(_)
         | SearchError::DuplicatePart { .. }
         | SearchError::UnknownPart(_) => ProtoError::bad_argument(msg),
-        SearchError::Store(e) => store_error(e),
+        SearchError::Store(e) => ProtoError::from(e),
         _ => ProtoError::internal(msg),
     }
 }
@@ -267,7 +258,7 @@ fn part_reply(
     let mut out = Vec::with_capacity(hits.len().min(limit));
     for h in hits.iter().take(limit) {
         // A motion purged since the search read the index is simply left out.
-        if let Some(m) = store.motion(h.id).map_err(store_error)? {
+        if let Some(m) = store.motion(h.id).map_err(ProtoError::from)? {
             out.push(json::hit(&m, h.distance));
         }
     }
@@ -291,7 +282,7 @@ fn body_reply(
     for h in hits.iter().take(limit) {
         let mut names = Vec::with_capacity(h.motions.len());
         for (_, id) in &h.motions {
-            names.push(store.motion(*id).map_err(store_error)?.and_then(|m| m.name));
+            names.push(store.motion(*id).map_err(ProtoError::from)?.and_then(|m| m.name));
         }
         out.push(json::body_hit(h, &names));
     }
@@ -418,7 +409,7 @@ pub fn search_like(c: &Call<'_>) -> CmdResult {
 pub fn like(src: &Source<'_>, id: MotionId, target: Option<Target>, mode: Mode, limit: usize) -> CmdResult {
     knn_refused("search.like", mode)?;
     let store = src.store;
-    let rec = store.motion(id).map_err(store_error)?.ok_or_else(|| store_error(StoreError::NoMotion(id)))?;
+    let rec = store.motion(id).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoMotion(id)))?;
     if !src.index.contains(id) {
         return Err(ProtoError::new(
             Code::NoSuchMotion,
@@ -449,7 +440,7 @@ pub fn like(src: &Source<'_>, id: MotionId, target: Option<Target>, mode: Mode, 
         Target::Body => {
             let span = (rec.take, rec.start, rec.end);
             let mut standing: [Option<(MotionId, Pattern)>; 5] = Default::default();
-            for m in store.motions_of_take(rec.take).map_err(store_error)? {
+            for m in store.motions_of_take(rec.take).map_err(ProtoError::from)? {
                 let s = &mut standing[m.part.index()];
                 if (m.take, m.start, m.end) == span && s.as_ref().is_none_or(|(sid, _)| m.id < *sid) {
                     *s = Some((m.id, Pattern::of_key(&m.key)));
@@ -486,7 +477,7 @@ pub fn like(src: &Source<'_>, id: MotionId, target: Option<Target>, mode: Mode, 
 /// `words`: the dictionary's vocabulary, as `buyofu words --json` prints it.
 pub fn words(c: &Call<'_>) -> CmdResult {
     c.req.allow(&[])?;
-    let dict = c.ctx.catalog.dictionary(&c.ctx.store).map_err(catalog_error)?;
+    let dict = c.ctx.catalog.dictionary(&c.ctx.store).map_err(ProtoError::from)?;
     let words: Vec<Value> =
         dict.vocabulary().iter().map(|(w, n)| serde_json::json!({ "word": w, "count": n })).collect();
     let teachers: Map<String, Value> =
@@ -504,7 +495,7 @@ pub fn dictionary(c: &Call<'_>) -> CmdResult {
             vec![p.parse::<Part>().map_err(|e| ProtoError::bad_argument(format!("dictionary: \"part\": {e}")))?]
         }
     };
-    let dict = c.ctx.catalog.dictionary(&c.ctx.store).map_err(catalog_error)?;
+    let dict = c.ctx.catalog.dictionary(&c.ctx.store).map_err(ProtoError::from)?;
     let teachers: Map<String, Value> =
         parts.iter().map(|&p| (p.name().to_string(), Value::from(dict.teacher_count(p)))).collect();
     Ok(Reply::new(
@@ -521,7 +512,7 @@ pub fn dictionary(c: &Call<'_>) -> CmdResult {
 pub fn dictionary_rebuild(c: &Call<'_>) -> CmdResult {
     c.req.allow(&[])?;
     let t = Instant::now();
-    let dict = c.ctx.catalog.rebuild_dictionary(&c.ctx.store).map_err(catalog_error)?;
+    let dict = c.ctx.catalog.rebuild_dictionary(&c.ctx.store).map_err(ProtoError::from)?;
     let seconds = (t.elapsed().as_secs_f64() * 1000.0).round() / 1000.0;
     let entries: usize = Part::ALL.iter().map(|&p| dict.entries(p).count()).sum();
     let teachers: u64 = Part::ALL.iter().map(|&p| dict.teacher_count(p)).sum();

@@ -4,13 +4,13 @@
 //! holds `watch.queue` events. The pipeline thread never waits: a watcher that falls
 //! behind skips the oldest events and is told `{"class":"LAG","dropped":N}`; one whose
 //! socket takes nothing for `watch.stuck_ms` is disconnected by the connection's write
-//! deadline ([`super::server::Out`]). A watching connection's kernel send buffer is set
+//! deadline (the server's `Out`). A watching connection's kernel send buffer is set
 //! to `watch.send_buffer`, so that a stuck watcher is noticed soon.
 
-use super::capture::Event;
+use super::call::Ctx;
+use super::event::Event;
 use super::json::{self, Kind};
 use super::protocol::{line, CmdResult, ProtoError, Reply, Request};
-use super::server::Ctx;
 use crate::fields;
 use crate::site::SiteMap;
 use crate::time::rfc3339_ms;
