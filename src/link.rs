@@ -6,14 +6,16 @@
 //! reconnects by itself: a watchdog reopens and resets the device when no complete frame
 //! came for a while, and a vanished port is retried with backoff until it reappears.
 
+pub mod port;
+
 use crate::frame::{monotonic_ns, Frame};
 use crate::rawlog::RawLogWriter;
 use crate::tracker::budget::{Budget, BudgetError};
 use crate::tracker::flock::{self, FlockSession, FlockSetup};
 use crate::tracker::liberty::{self, LibertySession, LibertySetup};
-use crate::tracker::port::Port;
 use crate::tracker::{Lexer, LexerStats, Mode, Protocol, TrackerError, Waits};
 use crossbeam_channel::{Sender, TrySendError};
+use port::Port;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};

@@ -4,7 +4,7 @@
 //! protocol state (formats, group mode, stream or point, hemisphere, …) and turns host
 //! bytes and sensor poses into exactly the bytes the real device would send.
 
-use buyofu::frame::Pose;
+use buyofu_tracker::frame::Pose;
 use std::time::Duration;
 
 /// What the device can measure right now.

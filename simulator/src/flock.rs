@@ -10,8 +10,8 @@
 //! fall in the other half-space, and clamped at full scale.
 
 use crate::device::{Device, Sensors};
-use buyofu::frame::Pose;
-use buyofu::tracker::flock::{
+use buyofu_tracker::frame::Pose;
+use buyofu_tracker::tracker::flock::{
     measurement_rate_hz, measurement_rate_word, rotation_of_angle_words, rotation_of_sin_cos_words, status,
     AddressingMode, AutoConfig, Codec, Command, CommandParser, FlockStatus, Format, Hemisphere, ModelId, Param,
     PositionScaling, Reply, ReportRate, Setting, UnitStatus, FULL_SCALE_ERC_IN,
@@ -456,10 +456,10 @@ impl Device for FlockDevice {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use buyofu::frame::Frame;
-    use buyofu::tracker::flock::{FlockLexer, RecordLayout, FULL_SCALE_STANDARD_IN};
-    use buyofu::tracker::Lexer;
-    use buyofu::units::{quat_from_euler_deg, INCH};
+    use buyofu_tracker::frame::Frame;
+    use buyofu_tracker::tracker::flock::{FlockLexer, RecordLayout, FULL_SCALE_STANDARD_IN};
+    use buyofu_tracker::tracker::Lexer;
+    use buyofu_tracker::units::{quat_from_euler_deg, INCH};
     use proptest::prelude::*;
 
     /// Fixed poses; counts the measurements taken.
@@ -808,18 +808,22 @@ mod tests {
         send(
             &mut dev,
             &mut s,
-            &cmd(Command::AngleAlign2(buyofu::tracker::flock::angle_words(40.0, 10.0, -20.0)), Some(2)),
+            &cmd(Command::AngleAlign2(buyofu_tracker::tracker::flock::angle_words(40.0, 10.0, -20.0)), Some(2)),
         );
         let layout = RecordLayout { format: Format::Angles, button: false, group: true };
         let mut lx = FlockLexer::new(layout, Codec::new(144.0), &[2]).unwrap();
         let got = frames(&mut lx, &send(&mut dev, &mut s, b"B"))[0].samples()[0];
         assert!(rotation_angle(got.pose.rot, Quat::IDENTITY) < 2e-3);
         // A reference frame turned like the sensor makes it read zero as well.
-        send(&mut dev, &mut s, &cmd(Command::AngleAlign1(buyofu::tracker::flock::sin_cos_words(0.0, 0.0, 0.0)), None));
         send(
             &mut dev,
             &mut s,
-            &cmd(Command::ReferenceFrame1(buyofu::tracker::flock::sin_cos_words(40.0, 10.0, -20.0)), None),
+            &cmd(Command::AngleAlign1(buyofu_tracker::tracker::flock::sin_cos_words(0.0, 0.0, 0.0)), None),
+        );
+        send(
+            &mut dev,
+            &mut s,
+            &cmd(Command::ReferenceFrame1(buyofu_tracker::tracker::flock::sin_cos_words(40.0, 10.0, -20.0)), None),
         );
         let got = frames(&mut lx, &send(&mut dev, &mut s, b"B"))[0].samples()[0];
         assert!(rotation_angle(got.pose.rot, Quat::IDENTITY) < 2e-3);
@@ -844,9 +848,9 @@ mod tests {
     /// The host's start-up against this device over a pty, as the daemon would run it.
     mod over_a_pty {
         use super::*;
-        use buyofu::tracker::flock::{shutdown, startup, FlockSetup};
-        use buyofu::tracker::port::Port;
-        use buyofu::tracker::{Mode, TrackerError, Waits};
+        use buyofu::link::port::Port;
+        use buyofu_tracker::tracker::flock::{shutdown, startup, FlockSetup};
+        use buyofu_tracker::tracker::{Mode, TrackerError, Waits};
         use serialport::{SerialPort, TTYPort};
         use std::io::{Read, Write};
         use std::sync::atomic::{AtomicBool, Ordering};
@@ -929,7 +933,7 @@ mod tests {
             drop(slave);
         }
 
-        use buyofu::tracker::flock::FlockSession;
+        use buyofu_tracker::tracker::flock::FlockSession;
 
         #[tokio::test]
         async fn startup_fifteen_receivers_expanded() {

@@ -1,6 +1,6 @@
 //! The emulated Polhemus Liberty: it parses the host's commands a byte at a time and
 //! answers, byte for byte, what the device would (shared/specs/polhemus-liberty.md), using
-//! the same codec as the daemon (`buyofu::tracker::liberty`).
+//! the same codec as the daemon (`buyofu_tracker::tracker::liberty`).
 //!
 //! **Power-on (factory) state:** ASCII output (`F0`), inches, output list `O*,2,4,1` for
 //! every station, hemisphere +X (`H*,1,0,0`), both filters at their factory setting, not
@@ -27,8 +27,8 @@
 //! measurements are exact.
 
 use crate::device::{Device, Sensors};
-use buyofu::frame::Pose;
-use buyofu::tracker::liberty::{
+use buyofu_tracker::frame::Pose;
+use buyofu_tracker::tracker::liberty::{
     encode_ascii_record, encode_ascii_station_map, encode_record, encode_station_map, Command, CommandParser, Filter,
     ItemList, LibertyUnits, OutputFormat, Preamble, Record, StationMap, StationSel, StationSet, MAX_STATIONS, RATE_HZ,
 };

@@ -1,8 +1,8 @@
 //! `buyofu-sim`: a Flock of Birds or Polhemus Liberty on a pseudo-terminal.
 
 use anyhow::{bail, Context};
-use buyofu::tracker::Protocol;
 use buyofu_sim::cli::Options;
+use buyofu_tracker::tracker::Protocol;
 use clap::Parser;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;

@@ -1,6 +1,6 @@
 //! Motion sources: what the emulated sensors measure.
 
-use buyofu::frame::Pose;
+use buyofu_tracker::frame::Pose;
 
 /// Sensor poses as a function of device time. Poses are in the world frame of the capture
 /// volume (tracker axes, metres, origin on the floor at the volume's centre), one per

@@ -2,14 +2,14 @@
 //! daemon's start-up dialogue against it over a real pty.
 
 use super::*;
-use buyofu::frame::Frame;
-use buyofu::tracker::liberty::{
+use buyofu::link::port::Port;
+use buyofu_tracker::frame::Frame;
+use buyofu_tracker::tracker::liberty::{
     bytes_per_station, decode_ascii_record, decode_record, reset, shutdown, startup, LibertyLexer, LibertySession,
     LibertySetup,
 };
-use buyofu::tracker::port::Port;
-use buyofu::tracker::{Lexer, TrackerError, Waits};
-use buyofu::units::quat_from_euler_deg;
+use buyofu_tracker::tracker::{Lexer, TrackerError, Waits};
+use buyofu_tracker::units::quat_from_euler_deg;
 use glam::Quat;
 
 /// A clock the test sets by hand and fixed poses; counts measurements taken.

@@ -16,7 +16,7 @@ use super::reply::Reply;
 use super::Format;
 use crate::frame::MAX_SENSORS;
 use crate::tracker::budget::Budget;
-use crate::tracker::port::Port;
+use crate::tracker::wire::Wire;
 use crate::tracker::{Mode, TrackerError, Waits};
 use serde::{Deserialize, Serialize};
 
@@ -223,16 +223,21 @@ impl FlockSession {
 }
 
 /// Sends `bytes`, then pauses the inter-command wait.
-async fn send(port: &mut Port, bytes: &[u8], waits: &Waits) -> Result<(), TrackerError> {
+async fn send<W: Wire>(port: &mut W, bytes: &[u8], waits: &Waits) -> Result<(), TrackerError> {
     port.send(bytes).await?;
     if !waits.command.is_zero() {
-        tokio::time::sleep(waits.command).await;
+        port.sleep(waits.command).await;
     }
     Ok(())
 }
 
 /// EXAMINE VALUE of `param` on the master; reads and decodes exactly its reply.
-async fn examine(port: &mut Port, param: Param, mode: AddressingMode, waits: &Waits) -> Result<Reply, TrackerError> {
+async fn examine<W: Wire>(
+    port: &mut W,
+    param: Param,
+    mode: AddressingMode,
+    waits: &Waits,
+) -> Result<Reply, TrackerError> {
     let what = format!("EXAMINE {:#04x} ({param:?})", param.number());
     port.send(&Command::Examine(param).to_bytes(None)).await?;
     let bytes = port.read_exact(param.reply_len(mode), waits.reply_timeout, &what).await?;
@@ -246,8 +251,8 @@ fn unexpected(param: Param, reply: Reply) -> TrackerError {
 
 /// Format, hemisphere and button mode for every unit 1..=units (prefixed in `mode`'s
 /// form), or for the one standalone bird (unprefixed).
-async fn per_bird(
-    port: &mut Port,
+async fn per_bird<W: Wire>(
+    port: &mut W,
     setup: &FlockSetup,
     units: usize,
     mode: AddressingMode,
@@ -272,8 +277,8 @@ async fn per_bird(
 /// Brings the flock from power-on (or any state) to polling or streaming readiness and
 /// learns its shape. The caller then sends [`FlockSession::poll_bytes`] per frame, or
 /// [`FlockSession::stream_start_bytes`] once.
-pub async fn startup(
-    port: &mut Port,
+pub async fn startup<W: Wire>(
+    port: &mut W,
     setup: &FlockSetup,
     expected_receivers: usize,
     waits: &Waits,
@@ -300,7 +305,7 @@ pub async fn startup(
     port.drain(waits.flush_quiet).await?;
     if setup.group {
         send(port, &Command::Change(Setting::AutoConfig(units as u8)).to_bytes(None), waits).await?;
-        tokio::time::sleep(waits.autoconfig).await;
+        port.sleep(waits.autoconfig).await;
     }
     send(port, &Command::Change(Setting::GroupMode(setup.group)).to_bytes(None), waits).await?;
     per_bird(port, setup, units, AddressingMode::Normal, waits).await?;
@@ -388,7 +393,7 @@ pub async fn startup(
 }
 
 /// Stops the flock: `B` (ends any stream) then `G` (sleep).
-pub async fn shutdown(port: &mut Port) -> Result<(), TrackerError> {
+pub async fn shutdown<W: Wire>(port: &mut W) -> Result<(), TrackerError> {
     port.send(b"BG").await
 }
 

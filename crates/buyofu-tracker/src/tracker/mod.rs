@@ -7,7 +7,7 @@
 pub mod budget;
 pub mod flock;
 pub mod liberty;
-pub mod port;
+pub mod wire;
 
 use crate::frame::Frame;
 use serde::{Deserialize, Serialize};
@@ -179,7 +179,7 @@ impl TrackerError {
     pub fn is_disconnect(&self) -> bool {
         match self {
             TrackerError::Disconnected(_) | TrackerError::Open { .. } => true,
-            TrackerError::Io(e) => port::is_disconnect(e),
+            TrackerError::Io(e) => wire::is_disconnect(e),
             _ => false,
         }
     }

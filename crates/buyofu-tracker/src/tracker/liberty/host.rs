@@ -8,7 +8,7 @@ use super::record::{
     STATION_MAP_LEN,
 };
 use crate::tracker::budget::Budget;
-use crate::tracker::port::Port;
+use crate::tracker::wire::Wire;
 use crate::tracker::{Lexer, Mode, TrackerError, Waits};
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
@@ -122,22 +122,22 @@ impl LibertySession {
     }
 }
 
-async fn send(port: &mut Port, cmd: Command, waits: &Waits) -> Result<(), TrackerError> {
+async fn send<W: Wire>(port: &mut W, cmd: Command, waits: &Waits) -> Result<(), TrackerError> {
     port.send(&cmd.encode()).await?;
-    pause(waits.command).await;
+    pause(port, waits.command).await;
     Ok(())
 }
 
-async fn pause(d: Duration) {
+async fn pause<W: Wire>(port: &mut W, d: Duration) {
     if !d.is_zero() {
-        tokio::time::sleep(d).await;
+        port.sleep(d).await;
     }
 }
 
 /// Reads the who-am-I reply: a first line that must start with `0`, then any further
 /// lines that follow without a pause. Its length differs between firmware versions, so
 /// nothing depends on it.
-async fn read_who_am_i(port: &mut Port, waits: &Waits) -> Result<String, TrackerError> {
+async fn read_who_am_i<W: Wire>(port: &mut W, waits: &Waits) -> Result<String, TrackerError> {
     let what = "who-am-I (^V)";
     let first = port.read_until(b"\r\n", WHO_AM_I_LINE_MAX, waits.reply_timeout, what).await?;
     let start = first.iter().position(|b| !b" \t\r\n\0".contains(b)).unwrap_or(first.len());
@@ -160,7 +160,7 @@ async fn read_who_am_i(port: &mut Port, waits: &Waits) -> Result<String, Tracker
 }
 
 /// Reads the binary station map, skipping anything before its header.
-async fn read_station_map(port: &mut Port, waits: &Waits) -> Result<StationMap, TrackerError> {
+async fn read_station_map<W: Wire>(port: &mut W, waits: &Waits) -> Result<StationMap, TrackerError> {
     let what = "station map (^U0)";
     let mut buf = port.read_exact(STATION_MAP_LEN, waits.reply_timeout, what).await?;
     let mut skipped = 0;
@@ -181,7 +181,7 @@ async fn read_station_map(port: &mut Port, waits: &Waits) -> Result<StationMap, 
 /// Polls once and checks that every active station's record decodes with the configured
 /// list: a device that holds another output list is caught here, with the numbers, rather
 /// than showing up later as a stream of rejected records.
-async fn test_poll(port: &mut Port, session: &LibertySession, waits: &Waits) -> Result<(), TrackerError> {
+async fn test_poll<W: Wire>(port: &mut W, session: &LibertySession, waits: &Waits) -> Result<(), TrackerError> {
     let what = "test poll (P)";
     port.send(LibertySession::poll_bytes()).await?;
     let bytes = port.read_exact(session.bytes_per_frame(), waits.reply_timeout, what).await?;
@@ -214,8 +214,8 @@ async fn test_poll(port: &mut Port, session: &LibertySession, waits: &Waits) -> 
 /// the filters that are configured, `U`; a test poll checks the list end to end, and `Q0`
 /// restarts the timestamp. The caller then sends `P` per frame or
 /// [`LibertySession::stream_start_bytes`].
-pub async fn startup(
-    port: &mut Port,
+pub async fn startup<W: Wire>(
+    port: &mut W,
     setup: &LibertySetup,
     expected_stations: usize,
     waits: &Waits,
@@ -227,7 +227,7 @@ pub async fn startup(
         )));
     }
     port.send(b"\r").await?;
-    pause(waits.command).await;
+    pause(port, waits.command).await;
     send(port, Command::Format(OutputFormat::Ascii), waits).await?;
     port.send(LibertySession::poll_bytes()).await?;
     port.drain(waits.flush_quiet).await?;
@@ -273,16 +273,16 @@ pub async fn startup(
 
 /// Ends continuous output (`P`), leaving the device configured. The one frame `P` answers
 /// with is left for whoever reads next (start-up drains it).
-pub async fn shutdown(port: &mut Port) -> Result<(), TrackerError> {
+pub async fn shutdown<W: Wire>(port: &mut W) -> Result<(), TrackerError> {
     port.send(LibertySession::poll_bytes()).await
 }
 
 /// Reboots the device (^Y CR): it is silent while it resets (about 10 s,
 /// [`Waits::reset_settle`]) and comes back in its factory state (ASCII output, inches,
 /// list `2,4,1`), so [`startup`] must follow. Whatever it sent meanwhile is drained.
-pub async fn reset(port: &mut Port, waits: &Waits) -> Result<(), TrackerError> {
+pub async fn reset<W: Wire>(port: &mut W, waits: &Waits) -> Result<(), TrackerError> {
     port.send(&Command::Reset.encode()).await?;
-    pause(waits.reset_settle).await;
+    pause(port, waits.reset_settle).await;
     port.drain(waits.flush_quiet).await?;
     Ok(())
 }

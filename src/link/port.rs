@@ -1,24 +1,15 @@
 //! The serial port as the drivers use it: async reads with timeouts, input flushes,
-//! the RTS reset, and an optional raw byte log of everything received.
+//! the RTS reset, and an optional raw byte log of everything received. It is the tokio
+//! side of the start-up dialogues' [`Wire`].
 
-use super::TrackerError;
 use crate::rawlog::RawLogWriter;
+pub use crate::tracker::wire::is_disconnect;
+use crate::tracker::wire::Wire;
+use crate::tracker::TrackerError;
 use std::io;
 use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_serial::{SerialPort, SerialPortBuilderExt, SerialStream};
-
-/// Whether an I/O error means the port is gone (unplugged adapter, closed pty).
-pub fn is_disconnect(e: &io::Error) -> bool {
-    matches!(
-        e.kind(),
-        io::ErrorKind::BrokenPipe
-            | io::ErrorKind::NotFound
-            | io::ErrorKind::UnexpectedEof
-            | io::ErrorKind::ConnectionReset
-            | io::ErrorKind::ConnectionAborted
-    ) || matches!(e.raw_os_error(), Some(libc::EIO) | Some(libc::ENXIO) | Some(libc::ENODEV) | Some(libc::EBADF))
-}
 
 /// An open serial port.
 pub struct Port {
@@ -156,6 +147,42 @@ impl Port {
         tokio::time::sleep(hold).await;
         let _ = self.stream.write_request_to_send(false);
         tokio::time::sleep(settle).await;
+    }
+}
+
+impl Wire for Port {
+    fn path(&self) -> &str {
+        Port::path(self)
+    }
+
+    async fn send(&mut self, bytes: &[u8]) -> Result<(), TrackerError> {
+        Port::send(self, bytes).await
+    }
+
+    async fn read_exact(&mut self, n: usize, timeout: Duration, what: &str) -> Result<Vec<u8>, TrackerError> {
+        Port::read_exact(self, n, timeout, what).await
+    }
+
+    async fn read_until(
+        &mut self,
+        delim: &[u8],
+        max: usize,
+        timeout: Duration,
+        what: &str,
+    ) -> Result<Vec<u8>, TrackerError> {
+        Port::read_until(self, delim, max, timeout, what).await
+    }
+
+    async fn drain(&mut self, quiet: Duration) -> Result<usize, TrackerError> {
+        Port::drain(self, quiet).await
+    }
+
+    async fn pulse_rts(&mut self, hold: Duration, settle: Duration) {
+        Port::pulse_rts(self, hold, settle).await
+    }
+
+    async fn sleep(&mut self, d: Duration) {
+        tokio::time::sleep(d).await
     }
 }
 
