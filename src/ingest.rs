@@ -16,7 +16,7 @@
 
 use crate::frame::Frame;
 use crate::part::Part;
-use crate::pipeline::{CutMotion, Pipeline, PipelineConfig, PipelineError};
+use crate::pipeline::{BasicMotion, Pipeline, PipelineConfig, PipelineError};
 use crate::site::SiteMap;
 use crate::standardize::{Calibration, StandardModel, StdFrame};
 use crate::store::{FrameWriter, MotionRecord, NameEntry, NewMotion, Store, StoreError, TakeId, TakeRecord};
@@ -49,12 +49,12 @@ struct Namer {
 }
 
 /// The pipeline of a take and where its frame 0 lies in the take.
-struct Cutter {
+struct TakePipeline {
     pipeline: Pipeline,
     offset: u64,
-    cut: Vec<CutMotion>,
+    cut: Vec<BasicMotion>,
     /// Cut motions (take seqs) whose frames are not all written yet.
-    pending: VecDeque<CutMotion>,
+    pending: VecDeque<BasicMotion>,
     namers: Vec<Namer>,
 }
 
@@ -64,7 +64,7 @@ pub struct Ingest {
     writer: FrameWriter,
     /// The take's sensor order ([`TakeRecord::sites`]).
     sites: SiteMap,
-    cutter: Option<Cutter>,
+    cutter: Option<TakePipeline>,
     history_frames: Option<usize>,
     seq: u64,
     commit: Commit,
@@ -135,7 +135,7 @@ impl Ingest {
         model: &StandardModel,
     ) -> Result<(), IngestError> {
         let pipeline = Pipeline::new(cfg, model, cal, &self.sites, self.history_frames)?;
-        self.cutter = Some(Cutter {
+        self.cutter = Some(TakePipeline {
             pipeline,
             offset: self.seq,
             cut: Vec::with_capacity(16),

@@ -1,28 +1,39 @@
 //! buyofu: a motion-capture database daemon.
 //!
-//! The data flow of DESIGN.md, module by module:
+//! The data flow of DESIGN.md, module by module, in the order a frame travels:
 //!
 //! ```text
 //! tracker ─serial─▶ link ─▶ tracker::{flock, liberty} ─Frame─▶ standardize ─▶ segment ─▶ key ─▶ store
 //! ```
 //!
-//! - [`frame`], [`site`], [`units`]: the core types and conventions (metres, quaternions,
-//!   tracker frame, sensor order); re-exported from the `buyofu-tracker` crate.
-//! - [`tracker`]: device protocols (codecs and lexers, both directions, start-up dialogues),
-//!   the link budget; re-exported from `buyofu-tracker`.
-//! - [`link`]: the tokio task that runs a device: start-up, polling or streaming, watchdog,
-//!   reconnect; [`link::port`], the tokio serial port the dialogues run over.
-//! - [`rawlog`]: raw byte logs for replay; re-exported from `buyofu-tracker`.
-//! - [`mocap`]: BVH and ASF/AMC readers, forward kinematics to the sites.
-//! - [`synthetic`]: the built-in performer that the simulator and benchmarks use.
+//! - [`units`], [`frame`], [`site`]: metres, quaternions, the tracker frame, sensor order
+//!   (re-exported from the `buyofu-tracker` crate, as are the next two).
+//! - [`tracker`]: the Flock and Liberty protocols: codecs, lexers, start-up dialogues, link budget.
+//! - [`rawlog`]: raw byte logs, written by the monitor and replayed by the simulator.
+//! - [`link`]: the tokio task that runs a device: polling or streaming, watchdog, reconnect.
+//! - [`mocap`]: BVH and ASF/AMC files from other tools, forward kinematics to the sites.
+//! - [`synthetic`]: the built-in karate performer of the simulator, tests and benchmarks.
+//! - [`recording`]: a recorded file as raw frames at the pipeline's rate, with its calibration.
+//! - [`labels`]: label files (which file holds which named basic motion).
+//! - [`standardize`]: method step 2, waist-relative and heading frames scaled to the standard model.
+//! - [`part`]: the five parts and their representative sites (method step 3).
+//! - [`segment`]: method step 4, the online boundary detector and its evaluation.
+//! - [`key`]: method step 5, keys of `6n` letters per site.
+//! - [`pipeline`]: raw frames → standardized → boundaries → keyed basic motions.
+//! - [`ingest`]: one take into the store, raw first: the one engine of live capture and import.
+//! - [`store`]: the sled database: takes, raw frame blocks, basic motions, names, dictionary.
+//! - [`range`]: a stored range of a take, standardized and keyed again (naming, re-keying).
+//! - [`import`]: `buyofu import`, recorded files through [`ingest`].
+//! - [`rekey`]: every key recomputed from the raw frames.
+//! - [`name`]: method step 6, motion names and motion words.
+//! - [`dictionary`]: method step 7, the motion-word dictionary.
+//! - [`pattern`]: a generated key, a level or `-` per element.
+//! - [`generate`]: method step 8, a search key from a name.
+//! - [`search`]: matching modes (the paper's and `nearest`, `knn`), the inverted index.
+//! - [`eval`]: the paper's Table 1 on label files.
 //! - [`time`]: UTC timestamps.
-//! - [`name`], [`dictionary`], [`generate`]: motion names, the motion-word dictionary, keys
-//!   generated from names (method steps 6–8).
-//! - [`search`]: matching modes, the inverted index; [`eval`]: the paper's Table 1.
-//! - [`daemon`]: `buyofud`: takes, the control and query sockets (docs/PROTOCOL.md).
+//! - [`daemon`]: `buyofud`, takes and the control and query sockets (docs/PROTOCOL.md).
 
-// The device layer lives in its own crate (no sled, no tokio), shared with the simulator;
-// its modules keep their old paths here.
 pub use buyofu_tracker::{frame, rawlog, site, tracker, units};
 
 pub mod daemon;

@@ -32,7 +32,7 @@ pub struct LinkConfig {
     pub baud: u32,
     /// Receivers (Flock) or stations (Liberty) expected.
     pub sensors: usize,
-    /// Frames per second when polling.
+    /// FrameSide per second when polling.
     pub fps: f64,
     pub mode: Mode,
     pub waits: Waits,
@@ -97,7 +97,7 @@ impl LinkConfig {
     }
 }
 
-/// What the link tells the pipeline. Frames travel by value: boxing them would allocate
+/// What the link tells the pipeline. FrameSide travel by value: boxing them would allocate
 /// per frame on the real-time path.
 #[derive(Clone, Debug, PartialEq)]
 #[allow(clippy::large_enum_variant)]
@@ -114,7 +114,7 @@ pub enum DeviceNotice {
     Connected { port: String, detail: String },
     /// The port vanished or the device stalled; the link is retrying.
     Lost { port: String, reason: String },
-    /// Frames flow again after a loss.
+    /// FrameSide flow again after a loss.
     Reconnected { port: String },
 }
 
@@ -127,7 +127,7 @@ pub struct LinkStats {
     pub rejected_records: AtomicU64,
     pub saturated_samples: AtomicU64,
     pub reconnects: AtomicU64,
-    /// Frames dropped because the pipeline's channel was full.
+    /// FrameSide dropped because the pipeline's channel was full.
     pub overflow: AtomicU64,
     /// Utilization of the link in parts per million (the budget's figure).
     pub utilization_ppm: AtomicU64,
@@ -400,7 +400,7 @@ async fn session(
         return (End::Lost(e.into()), false, port.take_log());
     }
     stats.utilization_ppm.store((budget.utilization() * 1e6) as u64, Ordering::Relaxed);
-    let mut frames = Frames { lexer: dev.lexer(), tx, stats, flowing: false };
+    let mut frames = FrameSide { lexer: dev.lexer(), tx, stats, flowing: false };
     let end = carry(cfg, &dev, &mut port, &mut frames, stop, reconnect).await;
     if matches!(end, End::Stopped) {
         if let Err(e) = dev.shutdown(&mut port).await {
@@ -412,14 +412,14 @@ async fn session(
 }
 
 /// The frame side of a session: the lexer and where frames go.
-struct Frames<'a> {
+struct FrameSide<'a> {
     lexer: Box<dyn Lexer>,
     tx: &'a Sender<LinkEvent>,
     stats: &'a LinkStats,
     flowing: bool,
 }
 
-impl Frames<'_> {
+impl FrameSide<'_> {
     fn emit(&mut self, mut frame: Frame) {
         frame.received_ns = monotonic_ns();
         self.stats.frames.fetch_add(1, Ordering::Relaxed);
@@ -453,7 +453,7 @@ async fn carry(
     cfg: &LinkConfig,
     dev: &Session,
     port: &mut Port,
-    frames: &mut Frames<'_>,
+    frames: &mut FrameSide<'_>,
     stop: &mut watch::Receiver<bool>,
     reconnect: bool,
 ) -> End {

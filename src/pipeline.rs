@@ -138,7 +138,7 @@ impl PipelineConfig {
 
 /// A basic motion cut and keyed.
 #[derive(Clone, Debug, PartialEq)]
-pub struct CutMotion {
+pub struct BasicMotion {
     pub part: Part,
     /// Frames `[start, end)` of the take.
     pub start: u64,
@@ -151,15 +151,15 @@ pub struct CutMotion {
 }
 
 /// Standardized frames of the recent past.
-struct History {
+struct StdHistory {
     frames: Vec<StdFrame>,
     /// Seq of the next frame to be pushed.
     next: u64,
 }
 
-impl History {
-    fn new(cap: usize) -> History {
-        History { frames: vec![StdFrame::default(); cap.max(2)], next: 0 }
+impl StdHistory {
+    fn new(cap: usize) -> StdHistory {
+        StdHistory { frames: vec![StdFrame::default(); cap.max(2)], next: 0 }
     }
 
     fn cap(&self) -> u64 {
@@ -214,7 +214,7 @@ pub struct Pipeline {
     params: KeyParams,
     ranges: Ranges,
     std: Standardizer,
-    history: History,
+    history: StdHistory,
     parts: Vec<PartState>,
     supplied: Vec<Supplied>,
     scratch: StdFrame,
@@ -249,7 +249,7 @@ impl Pipeline {
             params,
             ranges: cfg.ranges_or_default(model),
             std: Standardizer::new(model, calibration, sites, cfg.upper_frame),
-            history: History::new(cap),
+            history: StdHistory::new(cap),
             parts,
             supplied: Vec::new(),
             scratch: StdFrame::default(),
@@ -286,7 +286,7 @@ impl Pipeline {
 
     /// An operator's mark: a boundary at the newest frame, for one part or all. Ignored in
     /// `detected` mode.
-    pub fn mark(&mut self, part: Option<Part>, out: &mut Vec<CutMotion>) {
+    pub fn mark(&mut self, part: Option<Part>, out: &mut Vec<BasicMotion>) {
         if self.cfg.boundaries == BoundaryMode::Detected || self.history.next == 0 {
             return;
         }
@@ -301,7 +301,7 @@ impl Pipeline {
     }
 
     /// Pushes the next raw frame; appends any motion it completes to `out`.
-    pub fn push(&mut self, frame: &Frame, out: &mut Vec<CutMotion>) {
+    pub fn push(&mut self, frame: &Frame, out: &mut Vec<BasicMotion>) {
         self.std.standardize(frame, &mut self.scratch);
         self.history.push(&self.scratch);
         let seq = self.history.next - 1;
@@ -330,7 +330,7 @@ impl Pipeline {
 
     /// Ends the take: pending boundaries, the motion in progress, and any supplied range
     /// whose end lies beyond the last frame (cut at the last frame).
-    pub fn finish(&mut self, out: &mut Vec<CutMotion>) {
+    pub fn finish(&mut self, out: &mut Vec<BasicMotion>) {
         let end = self.history.next;
         if end == 0 {
             return;
@@ -352,7 +352,7 @@ impl Pipeline {
     }
 
     /// Commits held detected boundaries whose "both" window has passed.
-    fn release_held(&mut self, i: usize, now: u64, out: &mut Vec<CutMotion>) {
+    fn release_held(&mut self, i: usize, now: u64, out: &mut Vec<BasicMotion>) {
         let both = self.cfg.boundaries == BoundaryMode::Both;
         let wait = if both { self.window } else { 0 };
         while let Some(&d) = self.parts[i].held.first() {
@@ -372,7 +372,7 @@ impl Pipeline {
     }
 
     /// A boundary at `at` for part `i`: the open motion `[open, at)` is cut.
-    fn boundary(&mut self, i: usize, at: u64, source: BoundarySource, out: &mut Vec<CutMotion>) {
+    fn boundary(&mut self, i: usize, at: u64, source: BoundarySource, out: &mut Vec<BasicMotion>) {
         let (start, start_source) = self.parts[i].open;
         if at <= start {
             return;
@@ -389,7 +389,7 @@ impl Pipeline {
         self.emit_range(part, start, at, src, None, out);
     }
 
-    fn cut_supplied(&mut self, seq: u64, out: &mut Vec<CutMotion>) {
+    fn cut_supplied(&mut self, seq: u64, out: &mut Vec<BasicMotion>) {
         let mut k = 0;
         while k < self.supplied.len() {
             if self.supplied[k].end <= seq + 1 {
@@ -410,7 +410,7 @@ impl Pipeline {
         end: u64,
         source: BoundarySource,
         name: Option<String>,
-        out: &mut Vec<CutMotion>,
+        out: &mut Vec<BasicMotion>,
     ) {
         if end < start + 2 || start < self.history.oldest() {
             if end >= start + 2 {
@@ -428,7 +428,7 @@ impl Pipeline {
             &self.ranges,
             self.params,
         ) {
-            Ok((key, values)) => out.push(CutMotion { part, start, end, source, key, values, name }),
+            Ok((key, values)) => out.push(BasicMotion { part, start, end, source, key, values, name }),
             Err(e) => tracing::debug!(%part, start, end, error = %e, "motion not keyed"),
         }
     }

@@ -5,7 +5,7 @@
 use buyofu::frame::Frame;
 use buyofu::key::{Key, KeyParams};
 use buyofu::part::Part;
-use buyofu::pipeline::{CutMotion, Pipeline, PipelineConfig};
+use buyofu::pipeline::{BasicMotion, Pipeline, PipelineConfig};
 use buyofu::recording::{self, Recording};
 use buyofu::segment::BoundaryMode;
 use buyofu::site::SiteMap;
@@ -43,7 +43,7 @@ fn keys_at(actor: &Actor, tempo: f64, fps: f32, noise: Option<(f32, f32)>) -> Ve
     for row in perf.truth(fps) {
         p.supply(Some(row.part), row.start as u64, row.end as u64, Some(row.name.clone()));
     }
-    let mut out: Vec<CutMotion> = Vec::new();
+    let mut out: Vec<BasicMotion> = Vec::new();
     rec.frames.iter().for_each(|f: &Frame| p.push(f, &mut out));
     p.finish(&mut out);
     out.sort_by_key(|m| (m.part, m.start));

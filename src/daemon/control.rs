@@ -5,8 +5,8 @@
 
 use super::call::{Call, Commands, Socket};
 use super::capture::FLUSHED;
-use super::cut;
 use super::event::{CaptureHandle, Event, Op};
+use super::naming;
 use super::protocol::{CmdResult, ProtoError, Reply};
 use crate::fields;
 use crate::key::KeyParams;
@@ -152,7 +152,7 @@ fn name(c: &Call<'_>) -> CmdResult {
         let rec =
             store.take(take).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoTake(take)))?;
         let cfg = c.ctx.pipeline();
-        let stored = cut::name_range(store, &rec, part, from, to, &name, c.uid, &cfg, &c.ctx.model)?;
+        let stored = naming::name_range(store, &rec, part, from, to, &name, c.uid, &cfg, &c.ctx.model)?;
         let ids: Vec<u64> = stored.iter().map(|m| m.id.0).collect();
         for m in stored {
             if c.ctx.events.receiver_count() > 0 {

@@ -89,7 +89,7 @@ pub enum Op {
         part: Option<Part>,
     },
     /// Name frames `[from, to)` of the open take: supplied to its pipeline when frames are
-    /// still to come, else its frames are written and the reply is [`FLUSHED`].
+    /// still to come, else its frames are written and the reply is `FLUSHED` ([`super::capture::FLUSHED`]).
     NameRange {
         take: TakeId,
         part: Option<Part>,

@@ -7,14 +7,18 @@
 //! are tokio tasks ([`server`]), whose handlers run on tokio's blocking pool.
 //!
 //! - [`config`]: the configuration file, `buyofu.toml`.
-//! - [`protocol`]: JSON lines, `VERSION`, `ERROR` codes, requests and their arguments.
-//! - [`sockets`]: run directory and socket files, modes and group, stale and live sockets,
-//!   socket activation.
-//! - [`server`]: connections and command dispatch; [`control`] and [`query`]: the
-//!   commands; [`search`]: the search commands; [`watch`]: pushed events.
+//! - [`protocol`]: JSON lines, `VERSION`, `ERROR` codes and the conversions of the
+//!   library's errors into them, requests and their arguments.
+//! - [`event`]: what crosses between the pipeline thread and the sockets (events,
+//!   commands, the capture handle, shared state).
+//! - [`capture`]: the pipeline thread; [`live`]: one take (an [`crate::ingest::Ingest`]);
+//!   [`actors`]: calibrations.
 //! - [`catalog`]: the search index and the motion-word dictionary, kept current.
-//! - [`capture`]: the pipeline thread; [`live`]: one take, raw first; [`cut`]: motions
-//!   from stored frames; [`actors`]: calibrations; [`json`]: the objects' shapes.
+//! - [`call`]: a handler's context and the command tables; [`control`] and [`query`]: the
+//!   commands; [`search`]: the search commands; [`naming`]: naming stored frames;
+//!   [`watch`]: pushed events; [`json`]: the objects' shapes.
+//! - [`server`]: connections and command dispatch; [`sockets`]: run directory and socket
+//!   files, modes and group, stale and live sockets, socket activation.
 
 pub mod actors;
 pub mod call;
@@ -22,10 +26,10 @@ pub mod capture;
 pub mod catalog;
 pub mod config;
 pub mod control;
-pub mod cut;
 pub mod event;
 pub mod json;
 pub mod live;
+pub mod naming;
 pub mod protocol;
 pub mod query;
 pub mod search;

@@ -143,12 +143,12 @@ impl Median {
 
 /// Smoothed speeds of the last frames, by center index.
 #[derive(Clone, Debug)]
-struct History {
+struct SpeedHistory {
     part: Vec<f32>,
     body: Vec<f32>,
 }
 
-impl History {
+impl SpeedHistory {
     fn slot(&self, c: u64) -> usize {
         (c % self.part.len() as u64) as usize
     }
@@ -156,19 +156,19 @@ impl History {
 
 /// The frame counts of a config at a rate.
 #[derive(Clone, Copy, Debug)]
-struct Frames {
+struct FrameCounts {
     /// Half the speed's baseline: the speed of frame x is taken from x − half to x + half.
     half: u64,
     /// Median window (odd).
     window: usize,
-    /// Frames the judged frame lags the newest: `half` plus half the median window.
+    /// FrameCounts the judged frame lags the newest: `half` plus half the median window.
     delay: u64,
     min_motion: u64,
     max_motion: u64,
     lookahead: u64,
 }
 
-fn frames_of(cfg: &DetectorConfig, fps: f32) -> Frames {
+fn frames_of(cfg: &DetectorConfig, fps: f32) -> FrameCounts {
     let count = |s: f32, lo: u64, hi: u64| -> u64 {
         let hi = hi.max(lo);
         let x = s * fps;
@@ -186,7 +186,7 @@ fn frames_of(cfg: &DetectorConfig, fps: f32) -> Frames {
     let max_motion = count(cfg.max_motion_s, min_motion + 1, 1 << 33).max(min_motion + 1);
     // The look-ahead buffers are allocated: at most 65,536 frames (36 minutes at 30 fps).
     let lookahead = count(cfg.lookahead_s, delay + 1, 1 << 16).max(delay + 1);
-    Frames { half, window, delay, min_motion, max_motion, lookahead }
+    FrameCounts { half, window, delay, min_motion, max_motion, lookahead }
 }
 
 /// A config with every number usable: non-finite or negative values replaced by the
@@ -226,7 +226,7 @@ enum Phase {
 pub struct PartDetector {
     cfg: DetectorConfig,
     fps: f32,
-    n: Frames,
+    n: FrameCounts,
     /// The part's sites (at most 15, deduplicated), as a fixed array.
     sites: [Site; 15],
     site_count: usize,
@@ -236,11 +236,11 @@ pub struct PartDetector {
     /// Speeds since the part's last measured one (for holding it through dropouts).
     part_stale: u64,
     last_part_raw: f32,
-    history: History,
+    history: SpeedHistory,
     /// The first seq of the take and the next expected one.
     seq0: u64,
     next_seq: Option<u64>,
-    /// Frames pushed (internal index of the next frame).
+    /// FrameCounts pushed (internal index of the next frame).
     k: u64,
     phase: Option<Phase>,
     /// The last boundary (internal index; the take's start at first).
@@ -281,7 +281,7 @@ impl PartDetector {
             body_median: Median::new(n.window),
             part_stale: u64::MAX,
             last_part_raw: 0.0,
-            history: History { part: vec![0.0; cap], body: vec![0.0; cap] },
+            history: SpeedHistory { part: vec![0.0; cap], body: vec![0.0; cap] },
             seq0: 0,
             next_seq: None,
             k: 0,
@@ -294,12 +294,12 @@ impl PartDetector {
         }
     }
 
-    /// Frames a boundary can lag behind the newest frame (the bounded look-ahead).
+    /// FrameCounts a boundary can lag behind the newest frame (the bounded look-ahead).
     pub fn lookahead(&self) -> u64 {
         self.n.lookahead
     }
 
-    /// Frames the judged frame lags the newest (half the speed's baseline plus half the
+    /// FrameCounts the judged frame lags the newest (half the speed's baseline plus half the
     /// median's window): no boundary is returned sooner than this after it.
     pub fn delay(&self) -> u64 {
         self.n.delay

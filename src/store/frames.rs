@@ -143,7 +143,7 @@ fn first_seq(key: &[u8]) -> Result<u64> {
     super::ids::u64_key(TREE, key, 8)
 }
 
-/// Frames of a take stored on disk (the sum of its blocks' counts).
+/// StoredFrames of a take stored on disk (the sum of its blocks' counts).
 pub(crate) fn count_frames(tree: &sled::Tree, take: TakeId) -> Result<u64> {
     let mut n = 0;
     for kv in tree.scan_prefix(take.to_be_bytes()) {
@@ -177,7 +177,7 @@ pub(crate) struct Block {
     cap: u16,
     /// One past the last appended seq.
     next_seq: u64,
-    /// Frames in this take's earlier, complete blocks.
+    /// StoredFrames in this take's earlier, complete blocks.
     before: u64,
     /// The frame count last written into the take record.
     recorded: u64,
@@ -256,14 +256,14 @@ impl Store {
         Ok(FrameWriter { store: self.clone(), take, block })
     }
 
-    /// A take's stored frames in seq order. Frames a writer still buffers (the current
+    /// A take's stored frames in seq order. StoredFrames a writer still buffers (the current
     /// partial block) appear once written: when the block fills or at a flush.
-    pub fn frames(&self, take: TakeId) -> Frames {
+    pub fn frames(&self, take: TakeId) -> StoredFrames {
         self.frames_from(take, 0)
     }
 
     /// A take's stored frames from seq `from` on, in seq order.
-    pub fn frames_from(&self, take: TakeId, from: u64) -> Frames {
+    pub fn frames_from(&self, take: TakeId, from: u64) -> StoredFrames {
         let t = &self.inner.frames;
         // Start at the block that holds `from`: the last one starting at or before it.
         let at = block_key(take, from);
@@ -278,10 +278,10 @@ impl Store {
             Some(next) => block_key(TakeId(next), 0).to_vec(),
             None => vec![0xff; 17],
         };
-        Frames { take, iter: t.range(start..end), cur: None, prev_end: None, from, error, failed: false }
+        StoredFrames { take, iter: t.range(start..end), cur: None, prev_end: None, from, error, failed: false }
     }
 
-    /// Frames of a take stored on disk.
+    /// StoredFrames of a take stored on disk.
     pub fn frame_count(&self, take: TakeId) -> Result<u64> {
         count_frames(&self.inner.frames, take)
     }
@@ -319,7 +319,7 @@ impl FrameWriter {
         b.written.max(if b.count == 0 { b.next_seq } else { b.first_seq })
     }
 
-    /// Frames appended to the take so far (stored ones included).
+    /// StoredFrames appended to the take so far (stored ones included).
     pub fn frames(&self) -> u64 {
         lock(&self.block).total()
     }
@@ -418,7 +418,7 @@ impl Drop for FrameWriter {
 
 /// A take's stored frames in seq order, `(seq, frame)`; a corrupt block ends it with an
 /// error naming the block.
-pub struct Frames {
+pub struct StoredFrames {
     take: TakeId,
     iter: sled::Iter,
     cur: Option<Cursor>,
@@ -438,7 +438,7 @@ struct Cursor {
     seq: u64,
 }
 
-impl Frames {
+impl StoredFrames {
     fn next_block(&mut self) -> Result<Option<Cursor>> {
         let Some(kv) = self.iter.next() else {
             return Ok(None);
@@ -492,7 +492,7 @@ impl Frames {
     }
 }
 
-impl Iterator for Frames {
+impl Iterator for StoredFrames {
     type Item = Result<(u64, Frame)>;
 
     fn next(&mut self) -> Option<Self::Item> {

@@ -9,7 +9,7 @@
 //!   key parameters `n`, `m` and the ranges.
 //! - [`ids`]: [`TakeId`], [`MotionId`], allocated monotonically and never reused.
 //! - [`take`]: [`TakeRecord`] and its life: open → closed / interrupted → discarded → purged.
-//! - [`frames`]: raw frames in fixed-layout blocks, [`FrameWriter`], [`Frames`].
+//! - [`frames`]: raw frames in fixed-layout blocks, [`FrameWriter`], [`StoredFrames`].
 //! - [`motion`]: [`MotionRecord`], the per-take index, name history, re-keying.
 //! - [`error`]: [`StoreError`], saying what went wrong and where.
 //!
@@ -44,7 +44,7 @@ mod codec;
 mod dict;
 
 pub use error::StoreError;
-pub use frames::{FrameWriter, Frames, FLUSH_INTERVAL};
+pub use frames::{FrameWriter, StoredFrames, FLUSH_INTERVAL};
 pub use ids::{MotionId, TakeId};
 pub use motion::{BoundarySource, MotionIter, MotionRecord, NameEntry, NewMotion};
 pub use schema::SCHEMA_VERSION;

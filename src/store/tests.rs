@@ -83,7 +83,7 @@ fn handles_cross_threads() {
     send_sync::<Store>();
     send_sync::<StoreError>();
     send::<FrameWriter>();
-    send::<Frames>();
+    send::<StoredFrames>();
     send::<MotionIter>();
 }
 
