@@ -4,13 +4,13 @@
 //! the server ([`super::server`]) builds on them.
 
 use super::config::Config;
-use super::event::{CaptureHandle, Event};
+use super::event::{CaptureHandle, Event, Publisher};
 use super::protocol::{CmdResult, Reply, Request};
 use crate::link::LinkStats;
 use crate::pipeline::PipelineConfig;
 use crate::site::SiteMap;
 use crate::standardize::StandardModel;
-use crate::store::{MotionRecord, Store};
+use crate::store::Store;
 use std::collections::BTreeMap;
 use std::sync::{Arc, RwLock};
 use tokio::sync::broadcast;
@@ -31,9 +31,6 @@ impl Socket {
     }
 }
 
-/// Called after motions were named (by `name`), e.g. to update a dictionary.
-pub type NamedHook = Box<dyn Fn(&Ctx, &[MotionRecord]) + Send + Sync>;
-
 /// Everything a handler may use.
 pub struct Ctx {
     pub config: Config,
@@ -47,8 +44,8 @@ pub struct Ctx {
     pub events: broadcast::Sender<Event>,
     /// The search index and the motion-word dictionary.
     pub catalog: Arc<super::catalog::Catalog>,
-    /// Run after each successful `name`, in order.
-    pub named: Vec<NamedHook>,
+    /// How motions stored here (named by range) become known, as the pipeline thread's do.
+    pub publisher: Publisher,
 }
 
 impl Ctx {

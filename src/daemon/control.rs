@@ -4,14 +4,16 @@
 //! that is not open) is done here, on the blocking pool.
 
 use super::call::{Call, Commands, Socket};
-use super::capture::FLUSHED;
-use super::event::{CaptureHandle, Event, Op};
+use super::capture::uncalibrated_warning;
+use super::event::{CaptureHandle, Done, Op, Status};
+use super::json;
 use super::naming;
 use super::protocol::{CmdResult, ProtoError, Reply};
 use crate::fields;
 use crate::key::KeyParams;
-use crate::store::{MotionId, MotionRecord, StoreError, TakeId};
+use crate::store::{MotionId, StoreError, TakeId};
 use crate::time::{rfc3339_ms, utc_now_ms};
+use serde_json::{json, Value};
 use std::time::{Duration, Instant};
 
 /// The control socket's commands. `dictionary.rebuild` is the search module's
@@ -47,28 +49,30 @@ fn take_start(c: &Call<'_>) -> CmdResult {
     c.req.allow(&["actor", "label"])?;
     let actor = c.req.str("actor")?.trim().to_string();
     let label = c.req.opt_str("label")?.map(str::to_string);
-    capture(c).call(Op::TakeStart { actor, label, uid: c.uid }, CaptureHandle::TIMEOUT)
+    let done = capture(c).call(Op::TakeStart { actor, label, uid: c.uid }, CaptureHandle::TIMEOUT)?;
+    Ok(render("take.start", done, c))
 }
 
 fn take_stop(c: &Call<'_>) -> CmdResult {
     c.req.allow(&[])?;
-    capture(c).call(Op::TakeStop, CaptureHandle::TIMEOUT)
+    let done = capture(c).call(Op::TakeStop, CaptureHandle::TIMEOUT)?;
+    Ok(render("take.stop", done, c))
 }
 
 fn take_discard(c: &Call<'_>) -> CmdResult {
     c.req.allow(&["take"])?;
     let take = TakeId(c.req.u64("take")?);
     if capture(c).shared.open_take() == Some(take) {
-        let reply = capture(c).call(Op::Discard { take }, CaptureHandle::TIMEOUT)?;
+        let done = capture(c).call(Op::Discard { take }, CaptureHandle::TIMEOUT)?;
         hide_take(c, take)?;
-        return Ok(reply);
+        return Ok(render("take.discard", done, c));
     }
     let rec = c.ctx.store.discard_take(take).map_err(ProtoError::from)?;
     if capture(c).shared.open_take() == Some(take) {
         // Cannot happen (ids are never reused), but never leave a writer on a discarded take.
-        let reply = capture(c).call(Op::Discard { take }, CaptureHandle::TIMEOUT)?;
+        let done = capture(c).call(Op::Discard { take }, CaptureHandle::TIMEOUT)?;
         hide_take(c, take)?;
-        return Ok(reply);
+        return Ok(render("take.discard", done, c));
     }
     hide_take(c, take)?;
     tracing::info!("take {take} discarded by uid {:?}", c.uid);
@@ -90,7 +94,8 @@ fn take_purge(c: &Call<'_>) -> CmdResult {
 fn mark(c: &Call<'_>) -> CmdResult {
     c.req.allow(&["part"])?;
     let part = c.req.opt_part("part")?;
-    capture(c).call(Op::Mark { part }, CaptureHandle::TIMEOUT)
+    let done = capture(c).call(Op::Mark { part }, CaptureHandle::TIMEOUT)?;
+    Ok(render("mark", done, c))
 }
 
 fn name(c: &Call<'_>) -> CmdResult {
@@ -109,7 +114,7 @@ fn name(c: &Call<'_>) -> CmdResult {
         let history = store.name_history(id).map_err(ProtoError::from)?;
         let rec =
             store.motion(id).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoMotion(id)))?;
-        run_hooks(c, &[rec]);
+        c.ctx.catalog.committed(&[rec]);
         tracing::info!("motion {id} named {name:?} by uid {:?}", c.uid);
         return Ok(Reply::ack(
             "name",
@@ -141,24 +146,20 @@ fn name(c: &Call<'_>) -> CmdResult {
     let store = &c.ctx.store;
     store.take(take).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoTake(take)))?;
     let open = capture(c).shared.open_take() == Some(take);
-    let reply = if open {
+    let done = if open {
         let op = Op::NameRange { take, part, from, to, name: name.clone(), uid: c.uid };
         capture(c).call(op, CaptureHandle::TIMEOUT)?
     } else {
-        Reply::new(FLUSHED, Default::default())
+        Done::RangeStored
     };
-    let reply = if reply.class == FLUSHED {
+    let reply = if let Done::RangeStored = done {
         // Every frame of the range is stored (the open take's were just written).
         let rec =
             store.take(take).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoTake(take)))?;
         let cfg = c.ctx.pipeline();
-        let stored = naming::name_range(store, &rec, part, from, to, &name, c.uid, &cfg, &c.ctx.model)?;
+        let mut stored = naming::name_range(store, &rec, part, from, to, &name, c.uid, &cfg, &c.ctx.model)?;
         let ids: Vec<u64> = stored.iter().map(|m| m.id.0).collect();
-        for m in stored {
-            if c.ctx.events.receiver_count() > 0 {
-                let _ = c.ctx.events.send(Event::Motion(std::sync::Arc::new(m)));
-            }
-        }
+        c.ctx.publisher.motions(&mut stored);
         Reply::ack(
             "name",
             fields! {
@@ -167,43 +168,30 @@ fn name(c: &Call<'_>) -> CmdResult {
             },
         )
     } else {
-        reply
+        render("name", done, c)
     };
-    let ids: Vec<MotionId> = reply
-        .fields
-        .get("motions")
-        .and_then(|m| m.as_array())
-        .map(|a| a.iter().filter_map(|v| v.as_u64()).map(MotionId).collect())
-        .unwrap_or_default();
-    let named: Vec<MotionRecord> = ids.iter().filter_map(|&id| store.motion(id).ok().flatten()).collect();
-    if !named.is_empty() {
-        run_hooks(c, &named);
-    }
     tracing::info!("take {take} frames {from}..{to} named {name:?} by uid {:?}", c.uid);
     Ok(reply)
-}
-
-fn run_hooks(c: &Call<'_>, named: &[MotionRecord]) {
-    for h in &c.ctx.named {
-        h(c.ctx, named);
-    }
 }
 
 fn calibrate(c: &Call<'_>) -> CmdResult {
     c.req.allow(&["actor"])?;
     let actor = c.req.str("actor")?.trim().to_string();
     let wait = Duration::from_secs_f64(c.ctx.config.capture.calibration_timeout_s) + Duration::from_secs(5);
-    capture(c).call(Op::Calibrate { actor, uid: c.uid }, wait)
+    let done = capture(c).call(Op::Calibrate { actor, uid: c.uid }, wait)?;
+    Ok(render("calibrate", done, c))
 }
 
 fn status(c: &Call<'_>) -> CmdResult {
     c.req.allow(&[])?;
-    capture(c).call(Op::Status, CaptureHandle::TIMEOUT)
+    let done = capture(c).call(Op::Status, CaptureHandle::TIMEOUT)?;
+    Ok(render("status", done, c))
 }
 
 fn flush(c: &Call<'_>) -> CmdResult {
     c.req.allow(&[])?;
-    capture(c).call(Op::Flush, CaptureHandle::TIMEOUT)
+    let done = capture(c).call(Op::Flush, CaptureHandle::TIMEOUT)?;
+    Ok(render("flush", done, c))
 }
 
 fn rekey(c: &Call<'_>) -> CmdResult {
@@ -238,4 +226,105 @@ fn rekey(c: &Call<'_>) -> CmdResult {
             "seconds" => (started.elapsed().as_secs_f64() * 1000.0).round() / 1000.0,
         },
     ))
+}
+
+/// The pipeline thread's typed answer as the reply to `cmd` (docs/PROTOCOL.md).
+fn render(cmd: &str, done: Done, c: &Call<'_>) -> Reply {
+    let ms = |t: i64| rfc3339_ms(t);
+    match done {
+        Done::Ack | Done::RangeStored => Reply::ack(cmd, Default::default()),
+        Done::TakeStarted(t) => {
+            let mut f = fields! {
+                "take" => t.take.0, "actor" => t.actor, "label" => t.label, "started" => ms(t.started_ms),
+                "calibrated" => t.calibrated, "connected" => t.connected,
+            };
+            if !t.calibrated {
+                f.insert("warning".into(), Value::String(uncalibrated_warning(&t.actor)));
+            }
+            if !t.connected {
+                f.insert("device".into(), "the tracker is not connected: frames are stored when it comes".into());
+            }
+            Reply::ack(cmd, f)
+        }
+        Done::TakeStopped(None) => Reply::ack(cmd, fields! { "take" => Value::Null }),
+        Done::TakeStopped(Some(t)) => Reply::ack(
+            cmd,
+            fields! {
+                "take" => t.take.0, "state" => t.state.name(), "frames" => t.frames, "motions" => t.motions,
+                "gaps" => t.gaps, "stopped" => t.stopped_ms.map(ms),
+            },
+        ),
+        Done::Discarded { take, state, frames } => {
+            Reply::ack(cmd, fields! { "take" => take.0, "state" => state.name(), "frames" => frames })
+        }
+        Done::Marked { take, seq, part, motions } => {
+            let ids: Vec<u64> = motions.iter().map(|m| m.0).collect();
+            Reply::ack(
+                cmd,
+                fields! { "take" => take.0, "seq" => seq, "part" => part.map(|p| p.name()), "motions" => ids },
+            )
+        }
+        Done::NamePending { take, part, from, to, name } => Reply::ack(
+            cmd,
+            fields! {
+                "take" => take.0, "part" => part.map(|p| p.name()), "frames" => [from, to], "name" => name,
+                "pending" => true, "motions" => Vec::<u64>::new(),
+            },
+        ),
+        Done::Calibrated(k) => {
+            let mut f = fields! {
+                "actor" => k.actor, "calibrated" => ms(k.ms), "calibration" => json::calibration(&k.calibration),
+            };
+            if let Some((take, from)) = k.cutting {
+                f.insert("take".into(), Value::from(take.0));
+                f.insert("cutting_from".into(), Value::from(from));
+            }
+            f.insert("since".into(), Value::String(ms(k.since_ms)));
+            Reply::ack(cmd, f)
+        }
+        Done::Status(s) => status_reply(&s, c),
+        Done::Flushed { take, frames } => Reply::ack(cmd, fields! { "take" => take.map(|t| t.0), "frames" => frames }),
+    }
+}
+
+fn status_reply(s: &Status, c: &Call<'_>) -> Reply {
+    let cfg = &c.ctx.config;
+    let take = s.take.as_ref().map(|t| {
+        let mut o = fields! {
+            "id" => t.id.0, "actor" => t.actor, "label" => t.label, "uid" => t.uid, "started" => rfc3339_ms(t.started_ms),
+            "frames" => t.frames, "motions" => t.motions, "gaps" => t.gaps, "calibrated" => t.cut_from.is_some(),
+            "cutting_from" => t.cut_from,
+        };
+        if t.cut_from.is_none() {
+            o.insert("warning".into(), Value::String(uncalibrated_warning(&t.actor)));
+        }
+        Value::Object(o)
+    });
+    let calibrating =
+        s.calibrating.as_ref().map(|k| json!({"actor": k.actor, "since": rfc3339_ms(k.since_ms), "last": k.last}));
+    let actors: Vec<Value> =
+        s.actors.iter().map(|(a, ms, uid)| json!({"actor": a, "calibrated": rfc3339_ms(*ms), "uid": uid})).collect();
+    let rate = (capture(c).shared.frame_rate() * 1000.0).round() / 1000.0;
+    Reply::new(
+        "STATUS",
+        fields! {
+            "device" => json!({
+                "protocol": cfg.tracker.protocol.name(),
+                "port": cfg.tracker.port,
+                "connected": c.ctx.link.snapshot().connected,
+                "frame_rate": rate,
+            }),
+            "take" => take,
+            "calibrating" => calibrating,
+            "actors" => actors,
+            "rekeying" => s.rekeying,
+            "frames_seen" => s.frames_seen,
+            "watchers" => c.ctx.events.receiver_count(),
+            "params" => json!({"n": s.n, "m": s.m}),
+            "boundaries" => s.boundaries,
+            "db" => cfg.daemon.db.display().to_string(),
+            "uptime_s" => s.uptime_s,
+            "last_error" => s.last_error,
+        },
+    )
 }

@@ -3,17 +3,20 @@
 //! without asking it. At the bottom of the daemon's modules: the pipeline thread
 //! ([`super::capture`]) and the socket handlers both build on it, neither on the other.
 
-use super::protocol::{CmdResult, Code, ProtoError};
+use super::catalog::Catalog;
+use super::protocol::{Code, ProtoError};
 use crate::frame::Frame;
 use crate::key::KeyParams;
 use crate::link::DeviceNotice;
 use crate::part::Part;
-use crate::standardize::StdFrame;
-use crate::store::{MotionRecord, TakeId};
+use crate::segment::BoundaryMode;
+use crate::standardize::{Calibration, StdFrame};
+use crate::store::{MotionId, MotionRecord, TakeId, TakeState};
 use crossbeam_channel::Sender;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
+use tokio::sync::broadcast;
 
 /// A frame as watchers and `poll` see it.
 #[derive(Clone, Copy, Debug)]
@@ -89,7 +92,8 @@ pub enum Op {
         part: Option<Part>,
     },
     /// Name frames `[from, to)` of the open take: supplied to its pipeline when frames are
-    /// still to come, else its frames are written and the reply is `FLUSHED` ([`super::capture::FLUSHED`]).
+    /// still to come ([`Done::NamePending`]), else its frames are written
+    /// ([`Done::RangeStored`]: the handler cuts the range from the store).
     NameRange {
         take: TakeId,
         part: Option<Part>,
@@ -113,9 +117,146 @@ pub enum Op {
     Shutdown,
 }
 
+/// What the pipeline thread answers, typed: the socket handlers render it to JSON
+/// ([`super::control`]), so nothing on the real-time thread builds protocol objects.
+#[derive(Debug)]
+pub enum Done {
+    /// Done, nothing to report (the re-keying gate).
+    Ack,
+    TakeStarted(TakeStarted),
+    /// The take closed (`None`: none was open).
+    TakeStopped(Option<TakeStopped>),
+    Discarded {
+        take: TakeId,
+        state: TakeState,
+        frames: u64,
+    },
+    Marked {
+        take: TakeId,
+        seq: u64,
+        part: Option<Part>,
+        motions: Vec<MotionId>,
+    },
+    /// A named range with frames still to come: cut when its last frame arrives.
+    NamePending {
+        take: TakeId,
+        part: Option<Part>,
+        from: u64,
+        to: u64,
+        name: String,
+    },
+    /// Every frame of a named range is stored: cut it from the store.
+    RangeStored,
+    Calibrated(Calibrated),
+    Status(Box<Status>),
+    Flushed {
+        take: Option<TakeId>,
+        frames: u64,
+    },
+}
+
+/// The pipeline thread's answer to one command.
+pub type Answer = Result<Done, ProtoError>;
+
+#[derive(Debug)]
+pub struct TakeStarted {
+    pub take: TakeId,
+    pub actor: String,
+    pub label: Option<String>,
+    pub started_ms: i64,
+    pub calibrated: bool,
+    pub connected: bool,
+}
+
+#[derive(Debug)]
+pub struct TakeStopped {
+    pub take: TakeId,
+    pub state: TakeState,
+    pub frames: u64,
+    pub motions: u64,
+    pub gaps: usize,
+    pub stopped_ms: Option<i64>,
+}
+
+#[derive(Debug)]
+pub struct Calibrated {
+    pub actor: String,
+    pub ms: i64,
+    pub calibration: Calibration,
+    /// When it was asked for.
+    pub since_ms: i64,
+    /// The open take of that actor, which starts cutting at this seq.
+    pub cutting: Option<(TakeId, u64)>,
+}
+
+/// What `status` reports of the pipeline thread.
+#[derive(Debug)]
+pub struct Status {
+    pub take: Option<TakeStatus>,
+    pub calibrating: Option<CalibratingStatus>,
+    /// Actor, UTC ms of the calibration, who calibrated.
+    pub actors: Vec<(String, i64, Option<u32>)>,
+    pub rekeying: bool,
+    pub frames_seen: u64,
+    pub n: usize,
+    pub m: u8,
+    pub boundaries: BoundaryMode,
+    pub uptime_s: u64,
+    pub last_error: Option<String>,
+}
+
+#[derive(Debug)]
+pub struct TakeStatus {
+    pub id: TakeId,
+    pub actor: String,
+    pub label: Option<String>,
+    pub uid: Option<u32>,
+    pub started_ms: i64,
+    pub frames: u64,
+    pub motions: u64,
+    pub gaps: u64,
+    /// The seq from which motions are cut (None: the actor is not calibrated).
+    pub cut_from: Option<u64>,
+}
+
+#[derive(Debug)]
+pub struct CalibratingStatus {
+    pub actor: String,
+    pub since_ms: i64,
+    /// Why the last full window was refused.
+    pub last: String,
+}
+
+/// The one way a stored motion becomes known: the search catalog first (it never makes
+/// the caller wait), then watchers. The pipeline thread and `name` both publish through it.
+#[derive(Clone)]
+pub struct Publisher {
+    events: broadcast::Sender<Event>,
+    catalog: Arc<Catalog>,
+}
+
+impl Publisher {
+    pub fn new(events: broadcast::Sender<Event>, catalog: Arc<Catalog>) -> Publisher {
+        Publisher { events, catalog }
+    }
+
+    /// Publishes (and drains) motions just stored.
+    pub fn motions(&self, stored: &mut Vec<MotionRecord>) {
+        if stored.is_empty() {
+            return;
+        }
+        self.catalog.committed(stored);
+        for m in stored.drain(..) {
+            if self.events.receiver_count() > 0 {
+                let _ = self.events.send(Event::Motion(Arc::new(m)));
+            }
+        }
+    }
+}
+
 pub(super) struct Cmd {
     pub(super) op: Op,
-    pub(super) reply: Sender<CmdResult>,
+    pub(super) reply: Sender<Answer>,
 }
 
 /// The sockets' end of the pipeline thread.
@@ -127,7 +268,7 @@ pub struct CaptureHandle {
 
 impl CaptureHandle {
     /// Sends `op` and waits up to `timeout` for the reply (call from a blocking context).
-    pub fn call(&self, op: Op, timeout: Duration) -> CmdResult {
+    pub fn call(&self, op: Op, timeout: Duration) -> Answer {
         if self.shared.stopping.load(Ordering::Relaxed) && !matches!(op, Op::Shutdown) {
             return Err(ProtoError::new(Code::ShuttingDown, "the daemon is stopping"));
         }

@@ -21,6 +21,7 @@
 //!   files, modes and group, stale and live sockets, socket activation.
 
 pub mod actors;
+pub mod calibration;
 pub mod call;
 pub mod capture;
 pub mod catalog;
@@ -29,6 +30,7 @@ pub mod control;
 pub mod event;
 pub mod json;
 pub mod live;
+pub mod meter;
 pub mod naming;
 pub mod protocol;
 pub mod query;
@@ -180,10 +182,9 @@ async fn serve(
         pipeline,
         capture: capture.clone(),
         link: link.stats.clone(),
+        publisher: event::Publisher::new(events.clone(), catalog.clone()),
         events,
         catalog,
-        // Motions named by range are new motions: the index and the dictionary take them.
-        named: vec![Box::new(|ctx: &call::Ctx, named: &[crate::store::MotionRecord]| ctx.catalog.committed(named))],
     });
     let tables = Arc::new(server::Tables { control: control::commands(), query: query::commands() });
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
@@ -217,7 +218,10 @@ async fn serve(
     let reply =
         tokio::task::spawn_blocking(move || c.call(event::Op::Shutdown, std::time::Duration::from_secs(30))).await;
     match reply {
-        Ok(Ok(r)) => tracing::info!("pipeline thread stopped: {:?}", r.fields.get("take")),
+        Ok(Ok(event::Done::TakeStopped(t))) => {
+            tracing::info!("pipeline thread stopped: take {:?} closed", t.map(|t| t.take.0))
+        }
+        Ok(Ok(_)) => tracing::info!("pipeline thread stopped"),
         Ok(Err(e)) => tracing::error!("stopping the pipeline thread: {e}"),
         Err(e) => tracing::error!("stopping the pipeline thread: {e}"),
     }
