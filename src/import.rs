@@ -1,13 +1,16 @@
 //! `buyofu import`: recorded files through the same pipeline as live capture.
 //!
-//! Every file (and every label row) is read and checked whole before anything is stored,
-//! so a malformed file or row is refused with its file and line and leaves nothing behind.
+//! Every file (and every label row) is read and checked whole before anything of it is
+//! stored, so a malformed file or row is refused with its file and line and leaves nothing
+//! behind; a file that fails while it is stored has its take purged. Files are independent:
+//! `buyofu import` reports a failed one and goes on with the next.
 //! Each file becomes one take whose source records the file's path and content digest: a
 //! file already imported completely is skipped, and one whose import was interrupted (its
 //! take left open by a crash, found interrupted at the next open) is discarded and redone.
 
 use crate::ingest::{Ingest, IngestError};
 use crate::labels::{self, LabelError, LabelRow};
+use crate::mocap::UserSites;
 use crate::pipeline::PipelineConfig;
 use crate::recording::{self, Recording, RecordingError};
 use crate::segment::BoundaryMode;
@@ -41,23 +44,45 @@ pub struct Job {
     pub rows: Vec<LabelRow>,
     /// The label file the rows come from (for messages).
     pub labels: Option<PathBuf>,
+    /// The user's site mapping (`--sites`) for a file whose rows name none.
+    pub sites: Option<PathBuf>,
 }
 
 /// Files on the command line plus every file the label file names, in that order, each
 /// once, with its rows.
 pub fn plan(files: &[PathBuf], labels_path: Option<&Path>) -> Result<Vec<Job>, ImportError> {
+    plan_with(files, labels_path, None)
+}
+
+/// [`plan`] where `files` may name directories (their `.bvh` files, recursively, in name
+/// order; AMC files come in through label rows, which name their skeleton) and every job
+/// gets `sites` unless its rows name a `sites=` file.
+pub fn plan_with(files: &[PathBuf], labels_path: Option<&Path>, sites: Option<&Path>) -> Result<Vec<Job>, ImportError> {
     let rows = match labels_path {
         Some(p) => labels::read(p)?,
         None => Vec::new(),
     };
+    let mut expanded = Vec::new();
+    for f in files {
+        if f.is_dir() {
+            bvh_files(f, &mut expanded)?;
+        } else {
+            expanded.push(f.clone());
+        }
+    }
     let mut jobs: Vec<Job> = Vec::new();
     let mut add = |file: PathBuf| {
         let canon = canonical(&file);
         if !jobs.iter().any(|j| canonical(&j.file) == canon) {
-            jobs.push(Job { file, rows: Vec::new(), labels: labels_path.map(Path::to_path_buf) });
+            jobs.push(Job {
+                file,
+                rows: Vec::new(),
+                labels: labels_path.map(Path::to_path_buf),
+                sites: sites.map(Path::to_path_buf),
+            });
         }
     };
-    files.iter().cloned().for_each(&mut add);
+    expanded.into_iter().for_each(&mut add);
     rows.iter().for_each(|r| add(r.file.clone()));
     for r in rows {
         let canon = canonical(&r.file);
@@ -66,6 +91,22 @@ pub fn plan(files: &[PathBuf], labels_path: Option<&Path>) -> Result<Vec<Job>, I
         }
     }
     Ok(jobs)
+}
+
+/// The `.bvh` files under `dir`, recursively, sorted by path.
+fn bvh_files(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), ImportError> {
+    let io = |source| ImportError::Io { path: dir.display().to_string(), source };
+    let mut entries: Vec<PathBuf> =
+        std::fs::read_dir(dir).map_err(io)?.map(|e| e.map(|e| e.path())).collect::<Result<_, _>>().map_err(io)?;
+    entries.sort();
+    for p in entries {
+        if p.is_dir() {
+            bvh_files(&p, out)?;
+        } else if p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("bvh")) {
+            out.push(p);
+        }
+    }
+    Ok(())
 }
 
 fn canonical(p: &Path) -> PathBuf {
@@ -86,16 +127,21 @@ pub fn check(job: Job, fps: f32) -> Result<Checked, ImportError> {
     let first = job.rows.first();
     let skeleton = first.and_then(|r| r.skeleton.clone());
     let file_fps = first.and_then(|r| r.fps);
+    let row_sites = first.and_then(|r| r.sites.clone());
     for r in &job.rows {
-        if r.skeleton != skeleton || r.fps != file_fps {
+        if r.skeleton != skeleton || r.fps != file_fps || r.sites != row_sites {
             return Err(ImportError::Row {
                 path: lpath(),
                 line: r.line,
-                msg: "rows of one file must agree on skeleton= and fps=".into(),
+                msg: "rows of one file must agree on skeleton=, fps= and sites=".into(),
             });
         }
     }
-    let recording = recording::load(&job.file, skeleton.as_deref(), file_fps, fps)?;
+    let sites = match row_sites.or_else(|| job.sites.clone()) {
+        Some(p) => Some(UserSites::read(&p).map_err(RecordingError::from)?),
+        None => None,
+    };
+    let recording = recording::load_with_sites(&job.file, skeleton.as_deref(), file_fps, fps, sites.as_ref())?;
     let source_frames = (recording.frames.len() as f64 / fps as f64 * recording.source_fps as f64).round() as usize;
     for r in &job.rows {
         if let Some((start, end)) = r.range {
@@ -172,6 +218,28 @@ impl Importer<'_> {
         let actor = rec.path.file_stem().and_then(|s| s.to_str()).unwrap_or("import").to_string();
         let take =
             self.store.begin_take(&actor, None, c.source.clone(), Some(rec.calibration), &SiteMap::default(), None)?;
+        // A file that fails here leaves nothing behind: its take is purged.
+        match self.ingest_take(&c, take, &mut progress) {
+            Ok((frames, cut)) => {
+                let motions = self.store.motions_of_take(take)?.len();
+                Ok((Outcome::Imported { take, frames, motions, redone }, cut))
+            }
+            Err(e) => {
+                if let Err(purge) = self.store.discard_take(take).and_then(|_| self.store.purge_take(take)) {
+                    tracing::warn!("take {take} of a failed import could not be purged: {purge}");
+                }
+                Err(e)
+            }
+        }
+    }
+
+    fn ingest_take(
+        &self,
+        c: &Checked,
+        take: TakeId,
+        progress: &mut impl FnMut(u64),
+    ) -> Result<(u64, Vec<CutRow>), ImportError> {
+        let rec = &c.recording;
         let mut cfg = self.cfg.clone();
         cfg.fps = rec.fps;
         cfg.boundaries = if c.job.rows.is_empty() { BoundaryMode::Detected } else { BoundaryMode::Supplied };
@@ -202,7 +270,6 @@ impl Importer<'_> {
         }
         let (record, _) = ingest.finish()?;
         progress(total);
-        let motions = self.store.motions_of_take(take)?.len();
-        Ok((Outcome::Imported { take, frames: record.frames, motions, redone }, cut))
+        Ok((record.frames, cut))
     }
 }

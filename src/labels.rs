@@ -3,7 +3,8 @@
 //! UTF-8, tab-separated, `#` starts a comment line. Column 1 the file path (relative to the
 //! label file's folder unless absolute), column 2 the motion name, then optional
 //! `key=value` fields: `skeleton=FILE.asf`, `start=N`, `end=N` (frames of the file's own
-//! rate, end exclusive), `part=P` (default: all parts), `fps=F`.
+//! rate, end exclusive), `part=P` (default: all parts), `fps=F`, `sites=FILE.toml` (the
+//! user's site mapping, see [`crate::mocap::user_sites`]).
 
 use crate::part::Part;
 use std::path::{Path, PathBuf};
@@ -21,6 +22,8 @@ pub struct LabelRow {
     /// `None` = every part.
     pub part: Option<Part>,
     pub fps: Option<f32>,
+    /// `sites=FILE.toml`: the user's site mapping for this file ([`crate::mocap::UserSites`]).
+    pub sites: Option<PathBuf>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -67,12 +70,14 @@ fn parse_row(l: &str, line: usize, base: &Path) -> Result<LabelRow, String> {
         range: None,
         part: None,
         fps: None,
+        sites: None,
     };
     let (mut start, mut end) = (None, None);
     for field in cols.map(str::trim).filter(|s| !s.is_empty()) {
         let (k, v) = field.split_once('=').ok_or_else(|| format!("field '{field}' is not key=value"))?;
         match k {
             "skeleton" => row.skeleton = Some(resolve(base, v)),
+            "sites" => row.sites = Some(resolve(base, v)),
             "start" => start = Some(v.parse::<usize>().map_err(|_| format!("start={v}: not a frame number"))?),
             "end" => end = Some(v.parse::<usize>().map_err(|_| format!("end={v}: not a frame number"))?),
             "part" => row.part = Some(v.parse().map_err(|e: crate::part::UnknownPart| e.to_string())?),
@@ -83,7 +88,7 @@ fn parse_row(l: &str, line: usize, base: &Path) -> Result<LabelRow, String> {
                 }
                 row.fps = Some(f);
             }
-            _ => return Err(format!("unknown field '{k}' (skeleton, start, end, part, fps)")),
+            _ => return Err(format!("unknown field '{k}' (skeleton, start, end, part, fps, sites)")),
         }
     }
     row.range = match (start, end) {
@@ -122,7 +127,7 @@ mod tests {
 
     #[test]
     fn rows_fields_and_relative_paths() {
-        let text = "# teacher\nclips/a.bvh\tAge Uke Left\tfps=100\n/abs/b.amc\tMae Geri\tskeleton=s.asf\tstart=3\tend=40\tpart=legs\n\n";
+        let text = "# teacher\nclips/a.bvh\tAge Uke Left\tfps=100\n/abs/b.amc\tMae Geri\tskeleton=s.asf\tstart=3\tend=40\tpart=legs\tsites=m/s.toml\n\n";
         let rows = parse(text, Path::new("/data/labels/t.tsv")).unwrap();
         assert_eq!(rows.len(), 2);
         assert_eq!(rows[0].file, PathBuf::from("/data/labels/clips/a.bvh"));
@@ -132,6 +137,7 @@ mod tests {
         assert_eq!(rows[1].skeleton, Some(PathBuf::from("/data/labels/s.asf")));
         assert_eq!(rows[1].range, Some((3, 40)));
         assert_eq!(rows[1].part, Some(Part::Legs));
+        assert_eq!(rows[1].sites, Some(PathBuf::from("/data/labels/m/s.toml")));
         assert_eq!(rows[1].line, 3);
     }
 

@@ -5,7 +5,7 @@
 //! so that importing a file and capturing its performance live give the same frames.
 
 use crate::frame::{Frame, Pose, Sample};
-use crate::mocap::{asf, bvh, Clip, MocapError, ReadOptions, RigError, SitePlayer, SiteRig};
+use crate::mocap::{asf, bvh, Clip, MocapError, ReadOptions, RigError, SitePlayer, SiteRig, SitesError, UserSites};
 use crate::standardize::{Calibration, StandardizeError};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -37,6 +37,8 @@ pub enum RecordingError {
     UnknownType { path: String },
     #[error("{path}: the recording has no frames")]
     Empty { path: String },
+    #[error(transparent)]
+    Sites(#[from] SitesError),
 }
 
 /// Reads a BVH or an AMC (with its ASF) file whole and resamples it to `fps`.
@@ -47,6 +49,23 @@ pub fn load(
     file_fps: Option<f32>,
     fps: f32,
 ) -> Result<Recording, RecordingError> {
+    load_with_sites(path, skeleton, file_fps, fps, None)
+}
+
+/// [`load`] with the user's `--sites` over the detected rig.
+pub fn load_with_sites(
+    path: &Path,
+    skeleton: Option<&Path>,
+    file_fps: Option<f32>,
+    fps: f32,
+    sites: Option<&UserSites>,
+) -> Result<Recording, RecordingError> {
+    let clip = read_clip(path, skeleton, file_fps)?;
+    from_clip_with_sites(clip, path, fps, sites)
+}
+
+/// The clip of a BVH or an AMC (with its ASF) file, as recorded.
+pub fn read_clip(path: &Path, skeleton: Option<&Path>, file_fps: Option<f32>) -> Result<Clip, RecordingError> {
     let opts = ReadOptions { fps: file_fps, ..ReadOptions::default() };
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let clip = match ext.as_str() {
@@ -57,16 +76,27 @@ pub fn load(
         }
         _ => return Err(RecordingError::UnknownType { path: path.display().to_string() }),
     };
-    from_clip(clip, path, fps)
+    Ok(clip)
 }
 
 /// Resamples a clip's sites to `fps` and calibrates from its skeleton.
 pub fn from_clip(clip: Clip, path: &Path, fps: f32) -> Result<Recording, RecordingError> {
+    from_clip_with_sites(clip, path, fps, None)
+}
+
+/// [`from_clip`] with the user's `--sites` over the detected rig ([`SiteRig::detect_with`]).
+pub fn from_clip_with_sites(
+    clip: Clip,
+    path: &Path,
+    fps: f32,
+    sites: Option<&UserSites>,
+) -> Result<Recording, RecordingError> {
     let name = || path.display().to_string();
     if clip.frames() == 0 {
         return Err(RecordingError::Empty { path: name() });
     }
-    let rig = SiteRig::detect(&clip.skeleton).map_err(|source| RecordingError::Rig { path: name(), source })?;
+    let rig =
+        SiteRig::detect_with(&clip.skeleton, sites).map_err(|source| RecordingError::Rig { path: name(), source })?;
     let mut joints = vec![Pose::IDENTITY; clip.skeleton.len()];
     clip.skeleton.rest_pose(&mut joints);
     let mut rest = [Pose::IDENTITY; 15];

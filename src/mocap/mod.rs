@@ -12,6 +12,7 @@
 //! - [`matcher`]: pelvis, chest, head and limb chains found from the joint tree.
 //! - [`rebase`]: a standing rest pose for files whose zero pose does not stand.
 //! - [`rig`]: which joint carries which of the 15 sensors.
+//! - [`user_sites`]: the user's own mapping (`--sites FILE.toml`).
 //! - [`resample`]: site poses at any time, interpolated between frames.
 
 pub mod asf;
@@ -25,12 +26,14 @@ pub mod resample;
 pub mod rig;
 pub mod skeleton;
 mod text;
+pub mod user_sites;
 
 pub use axes::{Axis, Basis, FileAxes, Heading};
 pub use error::{decode_text, MocapError, ParseError};
 pub use resample::SitePlayer;
 pub use rig::{RigError, SiteRig};
 pub use skeleton::{Clip, Joint, Skeleton};
+pub use user_sites::{SitesError, UserSites};
 
 /// Choices a reader cannot always make from the file alone. The default reads everything
 /// from the file and detects the rest.

@@ -154,6 +154,7 @@ mod tests {
             fps: 10.0,
             root: (0..3).map(|k| Vec3::new(0.1 * k as f32, 0.0, 0.0)).collect(),
             local,
+            moves: None,
         })
     }
 

@@ -33,6 +33,7 @@ use crate::frame::Pose;
 use crate::mocap::axes::plain_name;
 use crate::mocap::matcher::{match_skeleton, Anatomy, Limb, MatchError};
 use crate::mocap::skeleton::{Clip, Skeleton};
+use crate::mocap::user_sites::UserSites;
 use crate::site::Site;
 use std::fmt;
 
@@ -52,6 +53,10 @@ pub enum Profile {
     CmuAsf,
     SuitBvh,
     Named,
+    /// A file `buyofu export` wrote: joints named after the 15 sites, each site at its joint.
+    Export,
+    /// Every site from the user's `--sites` file.
+    User,
 }
 
 impl fmt::Display for Profile {
@@ -60,6 +65,8 @@ impl fmt::Display for Profile {
             Profile::CmuAsf => "CMU ASF",
             Profile::SuitBvh => "suit BVH",
             Profile::Named => "hierarchy",
+            Profile::Export => "buyofu export",
+            Profile::User => "--sites",
         })
     }
 }
@@ -79,6 +86,10 @@ pub enum RigError {
     Unmatched(#[from] MatchError),
     #[error("the rig was built for a skeleton of {rig} joints, the clip has {clip}")]
     Mismatch { rig: usize, clip: usize },
+    #[error("{0}")]
+    Sites(String),
+    #[error("{source}; {path} places only {given} of the 15 sites (give all 15 when the skeleton cannot be matched)")]
+    Incomplete { path: String, given: usize, source: Box<RigError> },
 }
 
 /// Where a segment's far end is.
@@ -164,6 +175,8 @@ pub struct SiteRig {
     profile: Profile,
     specs: [SiteSpec; 15],
     joints: usize,
+    /// Why each site sits where it does, in [`Site::ALL`] order (for `buyofu inspect`).
+    why: [String; 15],
 }
 
 impl SiteRig {
@@ -220,14 +233,58 @@ impl SiteRig {
             }
             specs[site.default_index()] = spec;
         }
-        Ok(SiteRig { profile: Profile::Named, specs, joints: skeleton.len() })
+        Ok(SiteRig { profile: Profile::Named, specs, joints: skeleton.len(), why: a.why.clone() })
+    }
+
+    /// The rig of a file `buyofu export` wrote: joints named exactly after the 15 sites,
+    /// each site at its own joint, turning with it.
+    pub fn export(skeleton: &Skeleton) -> Option<SiteRig> {
+        let mut specs = [SiteSpec { orient: 0, from: 0, to: 0, t: 0.0 }; 15];
+        let mut why: [String; 15] = Default::default();
+        for (k, site) in Site::ALL.into_iter().enumerate() {
+            let j = skeleton.joints().iter().position(|j| j.name == site.name())?;
+            specs[k] = SiteSpec { orient: j, from: j, to: j, t: 0.0 };
+            why[k] = format!("profile buyofu export: named '{}'", site.name());
+        }
+        Some(SiteRig { profile: Profile::Export, specs, joints: skeleton.len(), why })
+    }
+
+    /// [`SiteRig::detect`], then the user's sites over it: the sites `user` gives replace the
+    /// detected ones; when detection fails, `user` must give all 15.
+    pub fn detect_with(skeleton: &Skeleton, user: Option<&UserSites>) -> Result<SiteRig, RigError> {
+        let Some(user) = user else { return SiteRig::detect(skeleton) };
+        let resolved = user.resolve(skeleton).map_err(|e| RigError::Sites(e.to_string()))?;
+        let mut rig = match SiteRig::detect(skeleton) {
+            Ok(r) => r,
+            Err(_) if user.complete() => SiteRig {
+                profile: Profile::User,
+                specs: [SiteSpec { orient: 0, from: 0, to: 0, t: 0.0 }; 15],
+                joints: skeleton.len(),
+                why: Default::default(),
+            },
+            Err(e) => {
+                return Err(RigError::Incomplete {
+                    path: user.path.display().to_string(),
+                    given: user.sites.len(),
+                    source: Box::new(e),
+                })
+            }
+        };
+        for (r, u) in resolved.iter().zip(&user.sites) {
+            let k = r.site.default_index();
+            rig.specs[k] = SiteSpec { orient: r.orient, from: r.from, to: r.to, t: r.t };
+            rig.why[k] = user.why(u);
+        }
+        Ok(rig)
     }
 
     /// Picks the profile by the names present: CMU when `rhumerus` and `thorax` exist, the
     /// suit when `SpineLow` and `RightThigh` exist, else the common names.
     pub fn detect(skeleton: &Skeleton) -> Result<SiteRig, RigError> {
         let has = |n: &str| find(skeleton, &[n]).is_some();
-        if has("rhumerus") && has("thorax") {
+        if let Some(rig) = SiteRig::export(skeleton) {
+            Ok(rig)
+        } else if has("rhumerus") && has("thorax") {
             SiteRig::cmu_asf(skeleton)
         } else if has("spinelow") && has("rightthigh") {
             SiteRig::suit_bvh(skeleton)
@@ -243,6 +300,12 @@ impl SiteRig {
     /// The joints of the skeleton the rig was built for.
     pub fn joint_count(&self) -> usize {
         self.joints
+    }
+
+    /// Why `site` sits where it does: the matcher's reason, the profile's joint name or the
+    /// `--sites` line.
+    pub fn why(&self, site: Site) -> &str {
+        &self.why[site.default_index()]
     }
 
     /// How `site` is computed.
@@ -304,6 +367,7 @@ fn build(profile: Profile, rows: &[Row; 15], skeleton: &Skeleton) -> Result<Site
     let at = |site: Site| from[site.default_index()].unwrap_or(0);
     let head = at(Site::Head);
     let mut specs = [SiteSpec { orient: 0, from: 0, to: 0, t: 0.0 }; 15];
+    let mut why: [String; 15] = Default::default();
     for (k, r) in rows.iter().enumerate() {
         let a = from[k].unwrap_or(0);
         let to = match r.end {
@@ -317,8 +381,9 @@ fn build(profile: Profile, rows: &[Row; 15], skeleton: &Skeleton) -> Result<Site
             return Err(RigError::NotAChain { profile, site: r.site, from: name(a), to: name(to) });
         }
         specs[k] = SiteSpec { orient: orient[k].unwrap_or(a), from: a, to, t: r.t };
+        why[k] = format!("profile {profile}: named '{}'", skeleton.joints()[a].name);
     }
-    Ok(SiteRig { profile, specs, joints: skeleton.len() })
+    Ok(SiteRig { profile, specs, joints: skeleton.len(), why })
 }
 
 #[cfg(test)]

@@ -139,6 +139,11 @@ pub struct Clip {
     pub root: Vec<Vec3>,
     /// Local rotations, `frames × joints`, frame-major.
     pub local: Vec<Quat>,
+    /// Local translations, `frames × joints`, frame-major, replacing the joints' offsets
+    /// (the root's entry is unused: `root` moves it), or `None`: fixed offsets. Only a file
+    /// whose joints carry the sites themselves keeps them (a BVH `buyofu export` wrote, with
+    /// position channels on every joint); every other reader has fixed bone lengths.
+    pub moves: Option<Vec<Vec3>>,
 }
 
 impl Clip {
@@ -154,7 +159,21 @@ impl Clip {
 
     /// Global joint poses of frame `k` into `out` (one per joint).
     pub fn forward(&self, k: usize, out: &mut [Pose]) {
-        self.skeleton.forward(self.root[k], self.local_of(k), out);
+        let Some(moves) = &self.moves else {
+            self.skeleton.forward(self.root[k], self.local_of(k), out);
+            return;
+        };
+        let n = self.skeleton.len();
+        let (local, moves) = (self.local_of(k), &moves[k * n..(k + 1) * n]);
+        for (i, j) in self.skeleton.joints().iter().enumerate() {
+            out[i] = match j.parent {
+                None => Pose { pos: self.root[k] + j.offset, rot: local[i] },
+                Some(p) => {
+                    let parent = out[p];
+                    Pose { pos: parent.pos + parent.rot * moves[i], rot: (parent.rot * local[i]).normalize() }
+                }
+            };
+        }
     }
 
     /// Duration in seconds (frames / fps).

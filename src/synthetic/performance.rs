@@ -350,7 +350,7 @@ impl Performance {
             root.push(self.pose_at(k as f64 / f64::from(fps), &mut frame));
             out.copy_from_slice(&frame);
         }
-        Clip { skeleton: self.skeleton.clone(), fps, root, local }
+        Clip { skeleton: self.skeleton.clone(), fps, root, local, moves: None }
     }
 
     /// Whole-body holds (every part still) over the take, sorted and merged.

@@ -397,33 +397,45 @@ fn build(
     )
     .map_err(|e| src.invalid(1, e.to_string()))?;
 
+    // A file buyofu exported carries the 15 sites as its joints, moving by their position
+    // channels: kept as they are (no rebase), so that it reads back exactly.
+    let export = crate::mocap::rig::SiteRig::export(&file_skeleton).is_some();
     let mut root = vec![Vec3::ZERO; frames];
     let mut local = vec![Quat::IDENTITY; frames * n];
+    let mut moves = if export { vec![Vec3::ZERO; frames * n] } else { Vec::new() };
     for k in 0..frames {
         let row = &values[k * h.channels..(k + 1) * h.channels];
         for (j, joint) in h.joints.iter().enumerate() {
             let mut q = Quat::IDENTITY;
+            let mut t = file_skeleton.joints()[j].offset;
             for (c, ch) in joint.channels.iter().enumerate() {
                 let v = row[joint.first + c];
                 match *ch {
                     Channel::Position(a) if j == 0 => root[k][a] = v,
-                    Channel::Position(_) => {}
+                    Channel::Position(a) => t[a] = v,
                     Channel::Rotation(a) => q *= Quat::from_axis_angle(axis_unit(a), v.to_radians()),
                 }
             }
             local[k * n + j] = q;
+            if export {
+                moves[k * n + j] = t;
+            }
         }
     }
 
     let mut rest = vec![Pose::IDENTITY; n];
     file_skeleton.rest_pose(&mut rest);
-    if let Some(a) = match_skeleton(&file_skeleton).ok().filter(|a| needs_rebase(&h, &file_skeleton, a, &rest, values))
+    if let Some(a) = match_skeleton(&file_skeleton)
+        .ok()
+        .filter(|a| !export && needs_rebase(&h, &file_skeleton, a, &rest, values))
     {
         let file = File { h: &h, s: &file_skeleton, values, frames };
         return Ok(file.rebased(&a, fps, opts));
     }
     let axes = match opts.axes {
         Some(a) => a,
+        // What the exporter writes: standard y-up BVH in centimetres.
+        None if export => FileAxes::STANDARD,
         None => {
             let samples = frames.min(16);
             let mut sampled = vec![vec![Pose::IDENTITY; n]; samples];
@@ -438,6 +450,7 @@ fn build(
     let scale = match opts.scale {
         Some(s) if s.is_finite() && s > 0.0 => s,
         Some(s) => return Err(src.invalid(0, format!("scale option {s} is not a positive length"))),
+        None if export => crate::units::CM,
         None => axes::detect_scale(&rest),
     };
 
@@ -463,7 +476,11 @@ fn build(
     for (i, q) in local.iter_mut().enumerate() {
         *q = if i % n == 0 { conv.root_rotation(*q) } else { conv.rotation(*q) };
     }
-    let mut clip = Clip { skeleton, fps, root, local };
+    for t in &mut moves {
+        *t = conv.offset(*t);
+    }
+    let moves = export.then_some(moves);
+    let mut clip = Clip { skeleton, fps, root, local, moves };
     axes::apply_heading(&mut clip, opts.heading);
     Ok(Loaded { clip, axes, scale, rebased_on: None })
 }
@@ -560,7 +577,7 @@ impl File<'_> {
             tracker(k, &mut world);
             root.push(plan.frame(&world, l) * scale);
         }
-        let mut clip = Clip { skeleton: plan.skeleton().clone(), fps, root, local };
+        let mut clip = Clip { skeleton: plan.skeleton().clone(), fps, root, local, moves: None };
         axes::apply_heading(&mut clip, opts.heading);
         Loaded { clip, axes: FileAxes { world: basis, skeleton: basis }, scale, rebased_on: Some(0) }
     }
