@@ -13,7 +13,8 @@
 //! - [`link`]: the tokio task that runs a device: start-up, polling or streaming, watchdog,
 //!   reconnect.
 //! - [`rawlog`]: raw byte logs for replay.
-//! - [`mocap`]: BVH and ASF/AMC readers, forward kinematics to the sites.
+//! - [`mocap`]: BVH and ASF/AMC readers, forward kinematics to the sites; [`inspect`]: what a
+//!   file is made of and where its sites go.
 //! - [`synthetic`]: the built-in performer that the simulator and benchmarks use.
 //! - [`time`]: UTC timestamps.
 //! - [`name`], [`dictionary`], [`generate`]: motion names, the motion-word dictionary, keys
@@ -27,6 +28,7 @@ pub mod eval;
 pub mod frame;
 pub mod generate;
 pub mod import;
+pub mod inspect;
 pub mod ingest;
 pub mod key;
 pub mod labels;

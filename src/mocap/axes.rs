@@ -340,6 +340,11 @@ pub(crate) struct Conversion {
 }
 
 impl Conversion {
+    /// Metres per file length unit.
+    pub fn scale(&self) -> f32 {
+        self.scale
+    }
+
     pub fn new(axes: FileAxes, scale: f32) -> Conversion {
         let skeleton = axes.skeleton_to_tracker();
         Conversion { world: axes.world_to_tracker(), skeleton, skeleton_inv: skeleton.inverse(), scale }

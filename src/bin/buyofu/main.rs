@@ -6,6 +6,7 @@ mod boundaries;
 mod client;
 mod demo;
 mod eval;
+mod inspect;
 mod monitor;
 mod offline;
 mod online;
@@ -79,6 +80,8 @@ enum Command {
     Search(SearchArgs),
     /// Import BVH or ASF/AMC files into a database (offline: no daemon on it).
     Import(offline::ImportArgs),
+    /// What a BVH or ASF/AMC file is made of: joints, where the 15 sites go and why, units, axes.
+    Inspect(inspect::Args),
     /// List basic motions (query socket, or --db offline).
     Motions(offline::MotionsArgs),
     /// Recompute every key from the raw frames with new n and m (control socket, or --db offline).
@@ -155,6 +158,7 @@ fn run(command: Command, s: &SocketArgs) -> anyhow::Result<ExitCode> {
             }
         }
         Command::Import(a) => offline::import(a),
+        Command::Inspect(a) => inspect::run(a),
         Command::Motions(a) => match a.db.clone() {
             Some(db) => offline::motions(&db, a),
             None => online::motions(

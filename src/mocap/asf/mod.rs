@@ -114,6 +114,11 @@ impl AsfSkeleton {
         &self.skeleton
     }
 
+    /// Metres per ASF length unit (`0.0254 / length` of `:units`, or the scale option).
+    pub fn metres_per_unit(&self) -> f32 {
+        self.conv.scale()
+    }
+
     /// The ASF's name for errors.
     pub fn name(&self) -> &str {
         &self.name
