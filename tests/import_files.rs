@@ -1,6 +1,7 @@
 //! `buyofu import` on the real recordings: labelled clips become named basic motions,
 //! an unlabelled kata is cut by the detector, everything reads back unchanged in a new
-//! process, a second import skips what is complete, and a malformed file leaves nothing.
+//! process, a second import skips what is complete, and a malformed file leaves nothing
+//! (the good files beside it import).
 
 mod common;
 
@@ -79,7 +80,7 @@ fn an_unlabelled_kata_is_cut_by_the_detector() {
 }
 
 #[test]
-fn a_malformed_file_is_refused_by_file_and_line_and_leaves_nothing() {
+fn a_malformed_file_is_refused_by_file_and_line_and_leaves_nothing_while_the_good_one_imports() {
     let Some(data) = common::shared_data() else { return };
     let dir = tempfile::tempdir().unwrap();
     let good = data.join("hachaj-shorinryu-techniques/ShoriunRiu_1/mae_geri_left/sample0.bvh");
@@ -95,8 +96,10 @@ fn a_malformed_file_is_refused_by_file_and_line_and_leaves_nothing() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.bvh:193:"), "{err}");
-    // Nothing of either file was stored: the database was not even created.
-    assert!(!db.exists() || motions(&db).is_empty());
+    // The good file imported, the bad one left nothing: one take, its five parts.
+    let all = motions(&db);
+    assert_eq!(all.len(), 5, "{all:?}");
+    assert!(all.iter().all(|m| m["take"] == all[0]["take"]));
     // A label row naming a range beyond the file is refused with the label file's line.
     let lab = dir.path().join("l.tsv");
     std::fs::write(&lab, format!("# one row\n{}\tMae Geri Left\tfps=100\tstart=0\tend=99999\n", good.display()))

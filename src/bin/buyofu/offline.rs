@@ -20,7 +20,11 @@ pub struct ImportArgs {
     /// Label file: names and frame ranges of the files' basic motions.
     #[arg(long)]
     labels: Option<PathBuf>,
-    /// BVH or AMC files (AMC files need a label row with skeleton=FILE.asf).
+    /// The user's own site mapping for every file whose label rows name no sites= file.
+    #[arg(long, value_name = "FILE.toml")]
+    sites: Option<PathBuf>,
+    /// BVH or AMC files, or directories (their .bvh files, recursively; AMC files need a
+    /// label row with skeleton=FILE.asf).
     files: Vec<PathBuf>,
 }
 
@@ -120,42 +124,45 @@ fn pipeline_for(store: &Store, model: &StandardModel) -> anyhow::Result<Pipeline
 }
 
 pub fn import(a: ImportArgs) -> anyhow::Result<ExitCode> {
-    let jobs = import::plan(&a.files, a.labels.as_deref())?;
-    anyhow::ensure!(!jobs.is_empty(), "nothing to import: name files, or a label file that names them");
-    // Everything is read and checked before anything is stored.
-    let reading = bar(jobs.len() as u64, "reading ");
-    let mut checked = Vec::with_capacity(jobs.len());
-    for j in jobs {
-        reading.set_message(j.file.display().to_string());
-        checked.push(import::check(j, 30.0)?);
-        reading.inc(1);
-    }
-    reading.finish_and_clear();
+    let jobs = import::plan_with(&a.files, a.labels.as_deref(), a.sites.as_deref())?;
+    anyhow::ensure!(!jobs.is_empty(), "nothing to import: name files or directories, or a label file that names them");
     let store = open_store(&a.db)?;
     let model = StandardModel::default();
     let cfg = pipeline_for(&store, &model)?;
     let importer = Importer { store: &store, cfg: &cfg, model: &model, names: true };
-    let total: u64 = checked.iter().map(|c| c.recording.frames.len() as u64).sum();
-    let progress = bar(total, "importing");
-    let (mut imported, mut skipped, mut redone, mut motions, mut frames) = (0, 0, 0, 0, 0);
-    for c in checked {
-        progress.set_message(c.job.file.display().to_string());
-        let before = progress.position();
-        match importer.import(c, |done| progress.set_position(before + done))? {
-            Outcome::Imported { frames: f, motions: m, redone: r, .. } => {
+    // Each file on its own: read and checked whole before anything of it is stored, a
+    // failure reported and the next file taken.
+    let progress = bar(jobs.len() as u64, "importing");
+    let (mut imported, mut skipped, mut failed, mut redone, mut motions, mut frames) = (0, 0, 0, 0, 0, 0);
+    for j in jobs {
+        progress.set_message(j.file.display().to_string());
+        let file = j.file.display().to_string();
+        let result = import::check(j, 30.0).and_then(|c| importer.import(c, |_| {}));
+        match result {
+            Ok(Outcome::Imported { frames: f, motions: m, redone: r, .. }) => {
                 imported += 1;
                 frames += f;
                 motions += m;
                 redone += usize::from(r.is_some());
             }
-            Outcome::Skipped { .. } => skipped += 1,
+            Ok(Outcome::Skipped { .. }) => skipped += 1,
+            // The store itself failing is no file's fault: stop.
+            Err(e @ import::ImportError::Store(_)) => return Err(e.into()),
+            Err(e) => {
+                failed += 1;
+                let msg = e.to_string();
+                // Errors of a file's own content already start with its name.
+                let line = if msg.starts_with(&file) { msg } else { format!("{file}: {msg}") };
+                progress.suspend(|| eprintln!("failed: {line}"));
+            }
         }
+        progress.inc(1);
     }
     progress.finish_and_clear();
     eprintln!(
-        "imported {imported} files ({frames} frames, {motions} basic motions); {skipped} already imported, skipped; {redone} interrupted imports redone"
+        "imported {imported} files ({frames} frames, {motions} basic motions); {skipped} already imported, skipped; {failed} failed; {redone} interrupted imports redone"
     );
-    Ok(ExitCode::SUCCESS)
+    Ok(if failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
 }
 
 /// The offline `motions`: the same objects as the daemon's `MOTIONS`, filtered alike.
