@@ -20,11 +20,13 @@
 //! - [`name`], [`dictionary`], [`generate`]: motion names, the motion-word dictionary, keys
 //!   generated from names (method steps 6–8).
 //! - [`search`]: matching modes, the inverted index; [`eval`]: the paper's Table 1.
+//! - [`export`]: takes, ranges and basic motions out as BVH and CSV.
 //! - [`daemon`]: `buyofud`: takes, the control and query sockets (docs/PROTOCOL.md).
 
 pub mod daemon;
 pub mod dictionary;
 pub mod eval;
+pub mod export;
 pub mod frame;
 pub mod generate;
 pub mod import;
