@@ -6,6 +6,7 @@ mod boundaries;
 mod client;
 mod demo;
 mod eval;
+mod export;
 mod inspect;
 mod monitor;
 mod offline;
@@ -80,6 +81,8 @@ enum Command {
     Search(SearchArgs),
     /// Import BVH or ASF/AMC files into a database (offline: no daemon on it).
     Import(offline::ImportArgs),
+    /// A take, a frame range or a basic motion as BVH or CSV (offline: --db).
+    Export(export::Args),
     /// What a BVH or ASF/AMC file is made of: joints, where the 15 sites go and why, units, axes.
     Inspect(inspect::Args),
     /// List basic motions (query socket, or --db offline).
@@ -124,6 +127,16 @@ struct SearchArgs {
     /// The SEARCH object as one JSON line.
     #[arg(long)]
     json: bool,
+    /// Export every hit into this directory (offline, with --db): a motion per part hit, the
+    /// frame range per body hit.
+    #[arg(long, value_name = "DIR", requires = "db")]
+    export: Option<std::path::PathBuf>,
+    /// The format of --export: bvh or csv.
+    #[arg(long, default_value = "bvh", requires = "export")]
+    export_format: buyofu::export::Format,
+    /// The frame of --export: raw or standardized.
+    #[arg(long, default_value = "raw", requires = "export")]
+    export_frame: buyofu::export::FrameKind,
 }
 
 fn run(command: Command, s: &SocketArgs) -> anyhow::Result<ExitCode> {
@@ -152,13 +165,15 @@ fn run(command: Command, s: &SocketArgs) -> anyhow::Result<ExitCode> {
                 limit: a.limit,
                 json: a.json,
             };
-            match a.db {
-                Some(db) => search::run(&db, q),
-                None => online::search(q, s),
+            match (a.db, a.export) {
+                (Some(db), Some(dir)) => search::run_export(&db, q, &dir, a.export_format, a.export_frame),
+                (Some(db), None) => search::run(&db, q),
+                (None, _) => online::search(q, s),
             }
         }
         Command::Import(a) => offline::import(a),
         Command::Inspect(a) => inspect::run(a),
+        Command::Export(a) => export::run(a),
         Command::Motions(a) => match a.db.clone() {
             Some(db) => offline::motions(&db, a),
             None => online::motions(

@@ -26,6 +26,22 @@ pub fn run(db: &Path, q: SearchQuery) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// [`run`], then every hit exported into `dir`.
+pub fn run_export(
+    db: &Path,
+    q: SearchQuery,
+    dir: &Path,
+    format: buyofu::export::Format,
+    kind: buyofu::export::FrameKind,
+) -> anyhow::Result<ExitCode> {
+    let store = crate::offline::open_store(db)?;
+    let v = search(&store, &q)?;
+    crate::show::emit(&v, q.json, crate::show::search);
+    let files = crate::export::hits(&store, &v, dir, format, kind)?;
+    eprintln!("exported {} hits into {}", files.len(), dir.display());
+    Ok(ExitCode::SUCCESS)
+}
+
 /// The `SEARCH` object for a query; a refusal is a [`ProtoError`] (downcast to tell codes).
 pub fn search(store: &Store, q: &SearchQuery) -> anyhow::Result<Value> {
     let target = match q.part.as_deref() {
