@@ -22,6 +22,19 @@ pub enum Bench {
         #[arg(long)]
         json: bool,
     },
+    /// Import of BVH text: the synthetic performer written as BVH in memory, then parsed,
+    /// placed on the 15 sites, resampled to 30 fps and ingested into sled by `buyofu
+    /// import`'s own code; MB/s of text and × real time, per stage and in all.
+    Import {
+        /// Seconds of motion to write and import.
+        #[arg(long, default_value_t = 600.0)]
+        seconds: f64,
+        /// Frame rate of the BVH written.
+        #[arg(long, default_value_t = 100.0)]
+        fps: f32,
+        #[arg(long)]
+        json: bool,
+    },
     /// Decode throughput of both codecs against the link's own maximum frame rate.
     ///
     /// Each protocol's stream is decoded once over its first tenth to warm up (caches,
@@ -58,6 +71,7 @@ pub fn run(b: Bench) -> anyhow::Result<ExitCode> {
     match b {
         Bench::Codec { frames, passes, wall, json } => codec(frames, passes.max(1), wall, json),
         Bench::Ingest { seconds, json } => ingest(seconds, json),
+        Bench::Import { seconds, fps, json } => import(seconds, fps, json),
         Bench::Search { motions, json } => crate::bench_search::run(motions, json),
     }
 }
@@ -286,6 +300,65 @@ fn ingest(seconds: f64, json: bool) -> anyhow::Result<ExitCode> {
             frames as f64 / 30.0,
             frames as f64 / secs
         );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn import(seconds: f64, fps: f32, json: bool) -> anyhow::Result<ExitCode> {
+    use buyofu::import::{Checked, Importer, Job, Outcome};
+    use buyofu::mocap::{bvh, ReadOptions};
+    use buyofu::pipeline::PipelineConfig;
+    use buyofu::standardize::StandardModel;
+    use buyofu::store::{Store, TakeSource};
+    use buyofu::synthetic::{Actor, Performance};
+    anyhow::ensure!(seconds > 0.0 && seconds.is_finite(), "--seconds must be positive");
+    anyhow::ensure!(fps > 0.0 && fps.is_finite(), "--fps must be positive");
+    let perf = Performance::looped(&Actor::preset(0), 1, 1.0, seconds);
+    let mut text = Vec::new();
+    bvh::write(&perf.clip(fps), &mut text)?;
+    let mb = text.len() as f64 / 1e6;
+    let dir = tempfile_dir()?;
+    let store = Store::open(dir.path())?;
+    let model = StandardModel::default();
+    let cfg = PipelineConfig::default();
+    let start = Instant::now();
+    // The stages of `buyofu import` on the file's bytes: decode and parse, the sites and
+    // the resampling to 30 fps, then the pipeline into sled.
+    let decoded = buyofu::mocap::decode_text(text);
+    let clip = bvh::load_str(&decoded, "bench.bvh", ReadOptions::default())?.clip;
+    let t_parse = start.elapsed().as_secs_f64();
+    let motion_s = clip.duration();
+    let path = std::path::Path::new("bench.bvh");
+    let recording = buyofu::recording::from_clip(clip, path, cfg.fps)?;
+    let t_sites = start.elapsed().as_secs_f64() - t_parse;
+    let source = TakeSource::File { path: path.to_path_buf(), digest: "bench".into() };
+    let job = Job { file: path.to_path_buf(), rows: Vec::new(), labels: None, sites: None };
+    let importer = Importer { store: &store, cfg: &cfg, model: &model, names: true };
+    let outcome = importer.import(Checked { job, recording, source }, |_| {})?;
+    let total = start.elapsed().as_secs_f64();
+    let t_ingest = total - t_parse - t_sites;
+    let Outcome::Imported { frames, motions, .. } = outcome else { anyhow::bail!("the bench file was skipped") };
+    let rt = |s: f64| motion_s / s;
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "bvh_mb": mb, "bvh_fps": fps, "motion_seconds": motion_s, "frames": frames, "motions": motions,
+                "seconds": total, "mb_per_s": mb / total, "realtime_factor": rt(total),
+                "stages": {
+                    "parse": {"seconds": t_parse, "mb_per_s": mb / t_parse, "realtime_factor": rt(t_parse)},
+                    "sites_resample": {"seconds": t_sites, "realtime_factor": rt(t_sites)},
+                    "ingest": {"seconds": t_ingest, "realtime_factor": rt(t_ingest)},
+                },
+            })
+        );
+    } else {
+        println!(
+            "import: {mb:.1} MB of BVH ({motion_s:.0} s at {fps} fps) in {total:.2} s: {:.1} MB/s, {:.0}× real time; {frames} frames at 30 fps, {motions} basic motions",
+            mb / total,
+            rt(total)
+        );
+        println!("  parse {t_parse:.2} s ({:.1} MB/s, {:.0}×), sites and resampling {t_sites:.2} s ({:.0}×), ingest {t_ingest:.2} s ({:.0}×)", mb / t_parse, rt(t_parse), rt(t_sites), rt(t_ingest));
     }
     Ok(ExitCode::SUCCESS)
 }
