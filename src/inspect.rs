@@ -207,13 +207,14 @@ fn read(path: &Path, skeleton: Option<&Path>, fps: Option<f32>, r: &mut Report) 
             Ok(l.clip)
         }
         "amc" => {
-            let asf_path =
-                skeleton.ok_or_else(|| format!("{}: an AMC file needs its ASF skeleton (--skeleton FILE.asf)", path.display()))?;
+            let asf_path = skeleton.ok_or_else(|| {
+                format!("{}: an AMC file needs its ASF skeleton (--skeleton FILE.asf)", path.display())
+            })?;
             let a = asf::AsfSkeleton::read(asf_path, opts).map_err(err)?;
             let scale = a.metres_per_unit();
             r.metres_per_unit = Some(scale);
             r.unit = Some(if unit_name(scale).ends_with(" m") {
-                format!("ASF length unit ({scale} m: inches × :units length)")
+                "ASF length unit (inches × :units length)".to_string()
             } else {
                 unit_name(scale)
             });

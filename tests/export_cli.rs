@@ -23,7 +23,11 @@ fn ok(out: Output) -> Output {
 
 fn csv_seqs(path: &Path) -> Vec<u64> {
     let text = std::fs::read_to_string(path).unwrap();
-    text.lines().filter(|l| !l.starts_with('#')).skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect()
+    text.lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect()
 }
 
 fn bvh_frames(path: &Path) -> usize {
@@ -40,12 +44,16 @@ fn takes_ranges_motions_and_search_hits_export_frame_exact() {
     let d = db.to_str().unwrap();
     // Named motions to search for: the kata's own truth is not needed, a label row will do.
     let labels = dir.path().join("l.tsv");
-    std::fs::write(&labels, "kata.bvh\tAge Uke > Gedan Barai\tstart=30\tend=75\nkata.bvh\tMae Geri > Gedan Barai\tstart=100\tend=160\n").unwrap();
+    std::fs::write(
+        &labels,
+        "kata.bvh\tAge Uke > Gedan Barai\tstart=30\tend=75\nkata.bvh\tMae Geri > Gedan Barai\tstart=100\tend=160\n",
+    )
+    .unwrap();
     ok(buyofu(&["import", "--db", d, "--labels", labels.to_str().unwrap()]));
-    let motions: Vec<Value> =
-        serde_json::from_slice(&ok(buyofu(&["motions", "--db", d, "--json"])).stdout).unwrap();
+    let motions: Vec<Value> = serde_json::from_slice(&ok(buyofu(&["motions", "--db", d, "--json"])).stdout).unwrap();
     let m = motions.iter().find(|m| m["frames"][0] == 100).expect("the labelled motion");
-    let (id, start, end) = (m["id"].as_u64().unwrap(), m["frames"][0].as_u64().unwrap(), m["frames"][1].as_u64().unwrap());
+    let (id, start, end) =
+        (m["id"].as_u64().unwrap(), m["frames"][0].as_u64().unwrap(), m["frames"][1].as_u64().unwrap());
     assert_eq!((start, end), (100, 160));
 
     let out = dir.path().join("out");
@@ -56,7 +64,21 @@ fn takes_ranges_motions_and_search_hits_export_frame_exact() {
     let frames = clip.frames();
     assert!(bvh_frames(&take).abs_diff(frames) <= 1, "{} vs {frames}", bvh_frames(&take));
     let range = dir.path().join("range.csv");
-    ok(buyofu(&["export", "--db", d, "--take", "1", "--from", "7", "--to", "19", "--format", "csv", "--out", range.to_str().unwrap()]));
+    ok(buyofu(&[
+        "export",
+        "--db",
+        d,
+        "--take",
+        "1",
+        "--from",
+        "7",
+        "--to",
+        "19",
+        "--format",
+        "csv",
+        "--out",
+        range.to_str().unwrap(),
+    ]));
     assert_eq!(csv_seqs(&range), (7..19).collect::<Vec<u64>>());
     ok(buyofu(&["export", "--db", d, "--motion", &id.to_string(), "--format", "csv", "--out", o]));
     ok(buyofu(&["export", "--db", d, "--motion", &id.to_string(), "--frame", "standardized", "--out", o]));
@@ -68,8 +90,19 @@ fn takes_ranges_motions_and_search_hits_export_frame_exact() {
     // Search hits: one file per hit, each exactly its motion's frames.
     let hits = dir.path().join("hits");
     let s = ok(buyofu(&[
-        "search", "--db", d, "Mae Geri > Gedan Barai", "--part", "legs", "--mode", "ranked:3", "--json",
-        "--export", hits.to_str().unwrap(), "--export-format", "csv",
+        "search",
+        "--db",
+        d,
+        "Mae Geri > Gedan Barai",
+        "--part",
+        "legs",
+        "--mode",
+        "ranked:3",
+        "--json",
+        "--export",
+        hits.to_str().unwrap(),
+        "--export-format",
+        "csv",
     ]));
     let reply: Value = serde_json::from_slice(&s.stdout).unwrap();
     let n = reply["hits"].as_array().unwrap().len();

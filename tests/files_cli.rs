@@ -137,7 +137,15 @@ fn inspect_says_where_every_site_goes_and_why() {
     write_kata(&kata, 1, 2.0);
     let out = ok(buyofu(&["inspect", kata.to_str().unwrap()]));
     let t = text(&out.stdout);
-    for needle in ["kata.bvh: ok", "rate 30 fps, 60 frames, 2.000 s", "units: centimetre", "up axis: +y", "sites (hierarchy)", "where the spine and both legs branch", "not rebased"] {
+    for needle in [
+        "kata.bvh: ok",
+        "rate 30 fps, 60 frames, 2.000 s",
+        "units: centimetre",
+        "up axis: +y",
+        "sites (hierarchy)",
+        "where the spine and both legs branch",
+        "not rebased",
+    ] {
         assert!(t.contains(needle), "{needle}: {t}");
     }
     let out = ok(buyofu(&["inspect", "--json", kata.to_str().unwrap()]));
@@ -299,7 +307,12 @@ fn a_folder_imports_file_by_file_reporting_failures_and_going_on() {
     // Again: the good files are skipped, the bad ones fail again.
     let out = buyofu(&["import", "--db", d, clips.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(1));
-    assert!(text(&out.stderr).contains("imported 0 files (0 frames, 0 basic motions); 2 already imported, skipped; 2 failed"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr)
+            .contains("imported 0 files (0 frames, 0 basic motions); 2 already imported, skipped; 2 failed"),
+        "{}",
+        text(&out.stderr)
+    );
     assert_eq!(motions(&db), all);
     // Only good files: success.
     ok(buyofu(&["import", "--db", d, clips.join("a.bvh").to_str().unwrap()]));

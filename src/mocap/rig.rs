@@ -381,7 +381,11 @@ fn build(profile: Profile, rows: &[Row; 15], skeleton: &Skeleton) -> Result<Site
             return Err(RigError::NotAChain { profile, site: r.site, from: name(a), to: name(to) });
         }
         specs[k] = SiteSpec { orient: orient[k].unwrap_or(a), from: a, to, t: r.t };
+        let o = orient[k].unwrap_or(a);
         why[k] = format!("profile {profile}: named '{}'", skeleton.joints()[a].name);
+        if o != a {
+            why[k].push_str(&format!(", turning with '{}'", skeleton.joints()[o].name));
+        }
     }
     Ok(SiteRig { profile, specs, joints: skeleton.len(), why })
 }

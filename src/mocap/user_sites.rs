@@ -84,7 +84,11 @@ impl UserSites {
     /// Parses sites-file text; `path` names it in errors.
     pub fn parse(text: &str, path: &Path) -> Result<UserSites, SitesError> {
         use toml::Spanned;
-        let at = |offset: usize, msg: String| SitesError::At { path: path.display().to_string(), line: line_of(text, offset), msg };
+        let at = |offset: usize, msg: String| SitesError::At {
+            path: path.display().to_string(),
+            line: line_of(text, offset),
+            msg,
+        };
         let table: std::collections::BTreeMap<Spanned<String>, Spanned<toml::Value>> =
             toml::from_str(text).map_err(|e| {
                 let offset = e.span().map_or(0, |s| s.start);
@@ -133,14 +137,20 @@ impl UserSites {
                         }
                     };
                     if to.is_none() && t_val != 0.0 {
-                        return Err(at(offset, format!("{site}: t = {t_val} needs to = \"JOINT\" (the segment's end)")));
+                        return Err(at(
+                            offset,
+                            format!("{site}: t = {t_val} needs to = \"JOINT\" (the segment's end)"),
+                        ));
                     }
                     UserSite { site, joint, to, t: t_val, line }
                 }
                 other => {
                     return Err(at(
                         offset,
-                        format!("{site}: expected a joint name or {{ joint = …, to = …, t = … }}, found {}", other.type_str()),
+                        format!(
+                            "{site}: expected a joint name or {{ joint = …, to = …, t = … }}, found {}",
+                            other.type_str()
+                        ),
                     ))
                 }
             };
@@ -164,19 +174,14 @@ impl UserSites {
     /// the joints the skeleton has.
     pub fn resolve(&self, skeleton: &Skeleton) -> Result<Vec<Resolved>, SitesError> {
         let find = |n: &str, line: usize, site: Site| {
-            skeleton
-                .joints()
-                .iter()
-                .position(|j| j.name == n)
-                .or_else(|| skeleton.find(n))
-                .ok_or_else(|| {
-                    let names: Vec<&str> = skeleton.joints().iter().map(|j| j.name.as_str()).collect();
-                    SitesError::At {
-                        path: self.path.display().to_string(),
-                        line,
-                        msg: format!("{site}: no joint '{n}' in this skeleton (joints: {})", names.join(", ")),
-                    }
-                })
+            skeleton.joints().iter().position(|j| j.name == n).or_else(|| skeleton.find(n)).ok_or_else(|| {
+                let names: Vec<&str> = skeleton.joints().iter().map(|j| j.name.as_str()).collect();
+                SitesError::At {
+                    path: self.path.display().to_string(),
+                    line,
+                    msg: format!("{site}: no joint '{n}' in this skeleton (joints: {})", names.join(", ")),
+                }
+            })
         };
         self.sites
             .iter()
@@ -222,7 +227,11 @@ mod tests {
     fn errors_name_file_and_line() {
         for (text, line, needle) in [
             ("\nhand = \"RHand\"\n", 2, "unknown site 'hand'"),
-            ("head = \"Head\"\nright_hand = { joint = \"A\", to = \"B\", t = 2 }\n", 2, "t must be a number from 0 to 1"),
+            (
+                "head = \"Head\"\nright_hand = { joint = \"A\", to = \"B\", t = 2 }\n",
+                2,
+                "t must be a number from 0 to 1",
+            ),
             ("right_hand = { to = \"B\" }\n", 1, "needs joint"),
             ("right_hand = { joint = \"A\", colour = 1 }\n", 1, "unknown field 'colour'"),
             ("right_hand = 3\n", 1, "found integer"),

@@ -60,7 +60,13 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
 
 /// Exports every hit of a `SEARCH` object into `dir` (created): a part search's hits as
 /// their motions, a body search's as their takes' frame ranges. Returns the files written.
-pub fn hits(store: &Store, search: &Value, dir: &Path, format: Format, kind: FrameKind) -> anyhow::Result<Vec<PathBuf>> {
+pub fn hits(
+    store: &Store,
+    search: &Value,
+    dir: &Path,
+    format: Format,
+    kind: FrameKind,
+) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let (cfg, model) = settings();
     let mut out = Vec::new();

@@ -140,7 +140,8 @@ impl AsfSkeleton {
             Some(f) => return Err(src.invalid(0, format!("fps option {f} is not a usable rate"))),
         };
         let motion = amc::parse(text, &src, self)?;
-        let mut clip = Clip { skeleton: self.skeleton.clone(), fps, root: motion.root, local: motion.local, moves: None };
+        let mut clip =
+            Clip { skeleton: self.skeleton.clone(), fps, root: motion.root, local: motion.local, moves: None };
         axes::apply_heading(&mut clip, opts.heading);
         Ok(clip)
     }

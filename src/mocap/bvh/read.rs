@@ -425,9 +425,8 @@ fn build(
 
     let mut rest = vec![Pose::IDENTITY; n];
     file_skeleton.rest_pose(&mut rest);
-    if let Some(a) = match_skeleton(&file_skeleton)
-        .ok()
-        .filter(|a| !export && needs_rebase(&h, &file_skeleton, a, &rest, values))
+    if let Some(a) =
+        match_skeleton(&file_skeleton).ok().filter(|a| !export && needs_rebase(&h, &file_skeleton, a, &rest, values))
     {
         let file = File { h: &h, s: &file_skeleton, values, frames };
         return Ok(file.rebased(&a, fps, opts));
