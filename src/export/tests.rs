@@ -171,3 +171,71 @@ fn round_trip_export_then_import_gives_the_same_keys() {
     assert!(ka.len() > 10, "{} motions", ka.len());
     assert_eq!(ka, kb);
 }
+
+/// Sensors strapped on at an angle (every sensor's axes turned by a fixed mount rotation, the
+/// waist's tilted 20° forward), as on a live rig: the exported rest pose stands level facing
+/// the calibration's front, so the re-imported calibration's front loses the tilt of the
+/// waist sensor (its vertical part: a BVH rest pose has every joint unturned), and the heading
+/// the standardizer derives from it each frame can differ slightly where the waist tilts.
+/// This measures how many keys agree (here: all 36, and at least 90% is required).
+#[test]
+fn round_trip_of_tilted_sensors_measures_key_agreement() {
+    use crate::standardize::Calibration;
+    let dir = tempfile::tempdir().unwrap();
+    let mut clip = Performance::kata(&Actor::preset(1), 5, 1.0).clip(30.0);
+    let n = 600.min(clip.frames());
+    clip.root.truncate(n);
+    clip.local.truncate(n * clip.skeleton.len());
+    let rec = from_clip(clip, Path::new("kata.bvh"), 30.0).unwrap();
+    let mount = |site: Site| match site {
+        Site::Waist => glam::Quat::from_rotation_y(20f32.to_radians()),
+        _ => glam::Quat::from_rotation_x(0.3) * glam::Quat::from_rotation_z(0.2),
+    };
+    let frames: Vec<Frame> = rec
+        .frames
+        .iter()
+        .map(|f| {
+            let mut g = *f;
+            for (s, site) in g.samples_mut().iter_mut().zip(Site::ALL) {
+                s.pose.rot = (s.pose.rot * mount(site)).normalize();
+            }
+            g
+        })
+        .collect();
+    let cal = Calibration::from_frames(&frames[..1], &SiteMap::default()).unwrap();
+    let cfg = PipelineConfig::default();
+    let model = StandardModel::default();
+    let a = Store::open(&dir.path().join("a")).unwrap();
+    let src = TakeSource::Live { port: "/dev/ttyUSB0".into() };
+    let take = a.begin_take("a", None, src, Some(cal), &SiteMap::default(), None).unwrap();
+    let mut ingest = Ingest::new(&a, take, &cfg, &model, cal, &SiteMap::default(), None).unwrap();
+    for f in &frames {
+        ingest.push(f).unwrap();
+    }
+    ingest.finish().unwrap();
+    let exported = dir.path().join("export.bvh");
+    export(&a, What::Take { take, from: None, to: None }, Format::Bvh, FrameKind::Raw, &cfg, &model, &exported)
+        .unwrap();
+    let b = Store::open(&dir.path().join("b")).unwrap();
+    let jobs = import::plan(&[exported], None).unwrap();
+    let c = import::check(jobs.into_iter().next().unwrap(), 30.0).unwrap();
+    let importer = Importer { store: &b, cfg: &cfg, model: &model, names: true };
+    let import::Outcome::Imported { take: back, .. } = importer.import(c, |_| {}).unwrap() else { panic!() };
+    let keys = |s: &Store, t| -> Vec<(crate::part::Part, u64, u64, String)> {
+        s.motions_of_take(t).unwrap().iter().map(|m| (m.part, m.start, m.end, m.key.to_string())).collect()
+    };
+    let (ka, kb) = (keys(&a, take), keys(&b, back));
+    let same = ka.iter().filter(|k| kb.contains(k)).count();
+    let cb = b.take(back).unwrap().unwrap().calibration.unwrap();
+    println!(
+        "tilted sensors: {same} of {} keys agree ({} re-imported); front {:?} → {:?}, waist height {} → {}",
+        ka.len(),
+        kb.len(),
+        cal.front_local,
+        cb.front_local,
+        cal.waist_height,
+        cb.waist_height
+    );
+    assert!(ka.len() > 10);
+    assert!(same * 10 >= ka.len() * 9, "{same} of {}", ka.len());
+}
