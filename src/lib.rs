@@ -11,7 +11,8 @@
 //! - [`tracker`]: the Flock and Liberty protocols: codecs, lexers, start-up dialogues, link budget.
 //! - [`rawlog`]: raw byte logs, written by the monitor and replayed by the simulator.
 //! - [`link`]: the tokio task that runs a device: polling or streaming, watchdog, reconnect.
-//! - [`mocap`]: BVH and ASF/AMC files from other tools, forward kinematics to the sites.
+//! - [`mocap`]: BVH and ASF/AMC files from other tools, forward kinematics to the sites;
+//!   [`inspect`]: what a file is made of and where its sites go.
 //! - [`synthetic`]: the built-in karate performer of the simulator, tests and benchmarks.
 //! - [`recording`]: a recorded file as raw frames at the pipeline's rate, with its calibration.
 //! - [`labels`]: label files (which file holds which named basic motion).
@@ -31,6 +32,7 @@
 //! - [`generate`]: method step 8, a search key from a name.
 //! - [`search`]: matching modes (the paper's and `nearest`, `knn`), the inverted index.
 //! - [`eval`]: the paper's Table 1 on label files.
+//! - [`export`]: takes, ranges and basic motions out as BVH and CSV.
 //! - [`time`]: UTC timestamps.
 //! - [`daemon`]: `buyofud`, takes and the control and query sockets (docs/PROTOCOL.md).
 
@@ -39,9 +41,11 @@ pub use buyofu_tracker::{frame, rawlog, site, tracker, units};
 pub mod daemon;
 pub mod dictionary;
 pub mod eval;
+pub mod export;
 pub mod generate;
 pub mod import;
 pub mod ingest;
+pub mod inspect;
 pub mod key;
 pub mod labels;
 pub mod link;

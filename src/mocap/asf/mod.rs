@@ -114,6 +114,11 @@ impl AsfSkeleton {
         &self.skeleton
     }
 
+    /// Metres per ASF length unit (`0.0254 / length` of `:units`, or the scale option).
+    pub fn metres_per_unit(&self) -> f32 {
+        self.conv.scale()
+    }
+
     /// The ASF's name for errors.
     pub fn name(&self) -> &str {
         &self.name
@@ -135,7 +140,8 @@ impl AsfSkeleton {
             Some(f) => return Err(src.invalid(0, format!("fps option {f} is not a usable rate"))),
         };
         let motion = amc::parse(text, &src, self)?;
-        let mut clip = Clip { skeleton: self.skeleton.clone(), fps, root: motion.root, local: motion.local };
+        let mut clip =
+            Clip { skeleton: self.skeleton.clone(), fps, root: motion.root, local: motion.local, moves: None };
         axes::apply_heading(&mut clip, opts.heading);
         Ok(clip)
     }
