@@ -94,6 +94,28 @@ impl Standardized {
         Ok(Standardized { first: first.unwrap_or(0), frames })
     }
 
+    /// Frames held in memory (a recording or a joined take), standardized with `cal` and
+    /// `sites`, numbered from 0.
+    pub fn of_frames(
+        frames: &[Frame],
+        cal: crate::standardize::Calibration,
+        sites: &crate::site::SiteMap,
+        upper: UpperFrame,
+        model: &StandardModel,
+    ) -> Standardized {
+        let mut std = Standardizer::new(model, cal, sites, upper);
+        let mut out = vec![StdFrame::default(); frames.len()];
+        for (f, o) in frames.iter().zip(&mut out) {
+            std.standardize(f, o);
+        }
+        Standardized { first: 0, frames: out }
+    }
+
+    /// The standardized frames, in seq order from the first.
+    pub fn as_slice(&self) -> &[StdFrame] {
+        &self.frames
+    }
+
     /// The sample of `site` at take seq `seq` (invalid outside the range).
     pub fn sample(&self, seq: u64, site: Site) -> StdSample {
         self.frames.get(seq.wrapping_sub(self.first) as usize).map(|f| *f.get(site)).unwrap_or_default()

@@ -7,6 +7,8 @@
 //!   motions; answers every mode exactly as a linear scan would.
 //! - [`knn`]: `knn:K`, the vote of the teacher motions nearest to a stored key.
 //! - [`body`]: whole-body search over the time ranges that all five parts share.
+//! - [`ranges`]: search that answers with time ranges of a continuous take (windows over
+//!   runs of detected motions).
 //! - [`scan`]: the linear scan, [`Scan`], the baseline of `buyofu bench search` and the
 //!   reference of the tests.
 //!
@@ -19,6 +21,7 @@ pub mod distance;
 pub mod index;
 pub mod knn;
 pub mod mode;
+pub mod ranges;
 pub mod scan;
 pub mod teachers;
 

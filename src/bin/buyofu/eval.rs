@@ -10,7 +10,7 @@
 
 use buyofu::dictionary::DEFAULT_THRESHOLD;
 use buyofu::eval::choose::{self, Choice, Grid};
-use buyofu::eval::{self, Confusion, Report, Target};
+use buyofu::eval::{self, continuous, Confusion, Report, Target};
 use buyofu::pipeline::PipelineConfig;
 use buyofu::search::Mode;
 use buyofu::site::Site;
@@ -82,6 +82,14 @@ pub struct Args {
     /// --choose: the modes tried, comma-separated, in order of preference on ties.
     #[arg(long, default_value = choose::DEFAULT_MODES, requires = "choose")]
     grid_mode: String,
+    /// Continuous takes: each --database file's clips joined into one take, boundaries
+    /// detected (none supplied), every name searched as time ranges, hits scored by IoU
+    /// (buyofu::eval::continuous).
+    #[arg(long, conflicts_with_all = ["choose", "confusion"])]
+    continuous: bool,
+    /// --continuous: the IoU a hit needs with a truth range of its name.
+    #[arg(long, default_value_t = 0.5, requires = "continuous")]
+    iou: f32,
 }
 
 /// `ranked` alone retrieves, for each name, as many motions as it appears (R).
@@ -104,6 +112,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     cfg.sites.legs = a.legs.clone();
     cfg.sites.right_arm = a.right_arm.clone();
     cfg.sites.left_arm = a.left_arm.clone();
+    if a.continuous {
+        return run_continuous(&a, &cfg);
+    }
     let prepared = eval::prepare(&a.teacher, &a.database, &cfg, a.threshold)?;
     for &mode in &a.mode {
         for &part in &a.part {
@@ -122,6 +133,31 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             }
         }
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--continuous`: range search in joined takes, scored by IoU.
+fn run_continuous(a: &Args, cfg: &PipelineConfig) -> anyhow::Result<ExitCode> {
+    let model = buyofu::standardize::StandardModel::default();
+    let report = continuous::evaluate(&a.teacher, &a.database, cfg, &model, a.iou, |path, hits| {
+        eprintln!("searched {}: {hits} ranges", path.display());
+    })?;
+    if a.json {
+        println!("{}", serde_json::to_string(&report)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "continuous: {} takes, {} frames, {} cut points; hit correct at IoU >= {}",
+        report.takes, report.frames, report.cuts, report.iou
+    );
+    println!("{:<34} {:>6} {:>9} {:>7} {:>6} {:>6}", "name", "appear", "retrieved", "correct", "faults", "AP");
+    for r in &report.rows {
+        println!(
+            "{:<34} {:>6} {:>9} {:>7} {:>6} {:>6.3}",
+            r.name, r.appearances, r.retrieved, r.correct, r.faults, r.ap
+        );
+    }
+    println!("recall {:.3}  precision {:.3}  mAP {:.3}", report.recall, report.precision, report.map);
     Ok(ExitCode::SUCCESS)
 }
 

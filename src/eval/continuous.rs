@@ -1,0 +1,320 @@
+//! `buyofu eval --continuous`: the whole chain on takes nobody marked.
+//!
+//! Teacher rows are keyed as the named basic motions they are. The rows of each database
+//! label file are joined, in file order, into one continuous take (30 fps raw frames end to
+//! end, standardized with the first row's calibration); the rows only give the truth: each
+//! is a range of the take with its name. Boundaries are detected, none supplied (each part's
+//! detector on its default sites, all parts' boundaries clustered within [`CLUSTER_TOL`]
+//! frames), and the range search ([`crate::search::ranges`]) returns named, non-overlapping
+//! ranges. A hit is correct when its range overlaps a not yet matched truth range of its
+//! name with IoU ≥ `iou`; hits are matched best first. Table 1's columns per name, recall
+//! and precision over all, average precision per name (over its hits ranked by distance,
+//! divided by its appearances) and their mean.
+
+use crate::labels::{self, LabelError, LabelRow};
+use crate::name::Name;
+use crate::part::Part;
+use crate::pipeline::PipelineConfig;
+use crate::range::Standardized;
+use crate::recording::{self, RecordingError};
+use crate::search::ranges::{BodyKeyer, Exemplar, RangeHit, RangeSearch};
+use crate::segment::{eval::cluster, DetectorConfig};
+use crate::site::SiteMap;
+use crate::standardize::StandardModel;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The pipeline's rate, at which every take is cut and scored.
+pub const FPS: f32 = 30.0;
+
+/// Boundaries of different parts this close (frames) are one cut point.
+pub const CLUSTER_TOL: u64 = 3;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ContinuousError {
+    #[error(transparent)]
+    Labels(#[from] LabelError),
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
+    #[error("{0}")]
+    Setup(String),
+}
+
+/// One name's line of the table.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ContinuousRow {
+    pub name: String,
+    pub appearances: usize,
+    pub retrieved: usize,
+    pub correct: usize,
+    pub faults: usize,
+    pub ap: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ContinuousReport {
+    pub iou: f32,
+    pub takes: usize,
+    pub frames: u64,
+    /// Cut points the detector gave (all takes).
+    pub cuts: usize,
+    pub rows: Vec<ContinuousRow>,
+    pub recall: f64,
+    pub precision: f64,
+    pub map: f64,
+}
+
+/// A truth range of a joined take.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Truth {
+    pub name: String,
+    pub start: u64,
+    pub end: u64,
+}
+
+fn read_rows(path: &Path) -> Result<Vec<LabelRow>, ContinuousError> {
+    let rows = labels::read(path)?;
+    let whole: Vec<LabelRow> = rows.into_iter().filter(|r| r.part.is_none()).collect();
+    if whole.is_empty() {
+        return Err(ContinuousError::Setup(format!("{}: no whole-body rows", path.display())));
+    }
+    Ok(whole)
+}
+
+/// One row's recording at [`FPS`], cut to its range.
+fn row_frames(r: &LabelRow) -> Result<recording::Recording, ContinuousError> {
+    let mut rec = recording::load(&r.file, r.skeleton.as_deref(), r.fps, FPS)?;
+    if let Some((a, b)) = r.range {
+        let (a, b) = (rec.frame_of(a) as usize, (rec.frame_of(b) as usize).min(rec.frames.len()));
+        rec.frames = rec.frames.get(a..b).map(<[_]>::to_vec).unwrap_or_default();
+    }
+    Ok(rec)
+}
+
+/// The teacher motions of label files, keyed whole.
+pub fn exemplars(
+    teachers: &[PathBuf],
+    keyer: &BodyKeyer,
+    cfg: &PipelineConfig,
+    model: &StandardModel,
+) -> Result<Vec<Exemplar>, ContinuousError> {
+    let mut out = Vec::new();
+    for t in teachers {
+        for r in read_rows(t)? {
+            let rec = row_frames(&r)?;
+            let n = rec.frames.len() as u64;
+            let std =
+                Standardized::of_frames(&rec.frames, rec.calibration, &SiteMap::default(), cfg.upper_frame, model);
+            if let Some(levels) = keyer.key(&std, 0, n) {
+                out.push(Exemplar { name: Name::canonical(&r.name), levels, frames: n });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// A database label file's rows joined into one take: standardized frames and the truth.
+pub fn join(
+    path: &Path,
+    cfg: &PipelineConfig,
+    model: &StandardModel,
+) -> Result<(Standardized, Vec<Truth>), ContinuousError> {
+    let mut raw = Vec::new();
+    let mut truth = Vec::new();
+    let mut cal = None;
+    for r in read_rows(path)? {
+        let rec = row_frames(&r)?;
+        cal.get_or_insert(rec.calibration);
+        let start = raw.len() as u64;
+        raw.extend(rec.frames);
+        truth.push(Truth { name: Name::canonical(&r.name), start, end: raw.len() as u64 });
+    }
+    let cal = cal.ok_or_else(|| ContinuousError::Setup(format!("{}: no rows", path.display())))?;
+    Ok((Standardized::of_frames(&raw, cal, &SiteMap::default(), cfg.upper_frame, model), truth))
+}
+
+/// The cut points of a take: every part's detected boundaries together, clustered, with
+/// the take's first and last frame.
+pub fn cut_points(frames: &Standardized, detector: &DetectorConfig) -> Vec<u64> {
+    let mut all = Vec::new();
+    for p in Part::ALL {
+        all.extend(crate::segment::detect(detector, FPS, p.default_sites(), frames.as_slice()));
+    }
+    let mut cuts = vec![0];
+    cuts.extend(cluster(all, CLUSTER_TOL).into_iter().filter(|&c| c > 0 && c < frames.len() as u64));
+    cuts.push(frames.len() as u64);
+    cuts.dedup();
+    cuts
+}
+
+/// Intersection over union of two ranges.
+pub fn iou(a: (u64, u64), b: (u64, u64)) -> f64 {
+    let inter = a.1.min(b.1).saturating_sub(a.0.max(b.0));
+    let union = a.1.max(b.1) - a.0.min(b.0);
+    if union == 0 {
+        return 0.0;
+    }
+    inter as f64 / union as f64
+}
+
+/// Marks each hit correct or not: best first, a hit takes the unmatched truth range of its
+/// name with the highest IoU, if that IoU is at least `min_iou`. `hits` and `truth` are of
+/// one take.
+pub fn match_hits(hits: &[RangeHit], truth: &[Truth], min_iou: f64) -> Vec<bool> {
+    let mut order: Vec<usize> = (0..hits.len()).collect();
+    order.sort_by(|&a, &b| hits[a].distance.total_cmp(&hits[b].distance));
+    let mut taken = vec![false; truth.len()];
+    let mut correct = vec![false; hits.len()];
+    for i in order {
+        let h = &hits[i];
+        let best = truth
+            .iter()
+            .enumerate()
+            .filter(|(t, x)| !taken[*t] && x.name == h.name)
+            .map(|(t, x)| (t, iou((h.start, h.end), (x.start, x.end))))
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((t, v)) = best.filter(|&(_, v)| v >= min_iou) {
+            taken[t] = true;
+            correct[i] = v >= min_iou;
+        }
+    }
+    correct
+}
+
+/// Average precision of one name: its hits ranked by distance, precision at each correct
+/// one, summed and divided by the name's appearances.
+pub fn average_precision(mut ranked: Vec<(f32, bool)>, appearances: usize) -> f64 {
+    if appearances == 0 {
+        return 0.0;
+    }
+    ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (mut hits, mut sum) = (0usize, 0.0);
+    for (k, (_, ok)) in ranked.iter().enumerate() {
+        if *ok {
+            hits += 1;
+            sum += hits as f64 / (k + 1) as f64;
+        }
+    }
+    sum / appearances as f64
+}
+
+/// Runs the evaluation: `progress` hears each take as it is searched.
+pub fn evaluate(
+    teachers: &[PathBuf],
+    database: &[PathBuf],
+    cfg: &PipelineConfig,
+    model: &StandardModel,
+    min_iou: f32,
+    mut progress: impl FnMut(&Path, usize),
+) -> Result<ContinuousReport, ContinuousError> {
+    let keyer = BodyKeyer {
+        params: cfg.key_params().map_err(|e| ContinuousError::Setup(e.to_string()))?,
+        sites: cfg.sites.clone(),
+        ranges: cfg.ranges_or_default(model),
+    };
+    let search = RangeSearch::new(exemplars(teachers, &keyer, cfg, model)?, &keyer);
+    if search.exemplars.is_empty() {
+        return Err(ContinuousError::Setup("the teacher files give no motion to compare with".into()));
+    }
+    // name → (appearances, scored hits)
+    let mut per_name: BTreeMap<String, (usize, Vec<(f32, bool)>)> = BTreeMap::new();
+    let (mut frames, mut cuts) = (0u64, 0usize);
+    for d in database {
+        let (std, truth) = join(d, cfg, model)?;
+        let points = cut_points(&std, &cfg.detector);
+        frames += std.len() as u64;
+        cuts += points.len();
+        let hits = search.search(&points, |a, b| keyer.key(&std, a, b));
+        progress(d, hits.len());
+        for t in &truth {
+            per_name.entry(t.name.clone()).or_default().0 += 1;
+        }
+        for (h, ok) in hits.iter().zip(match_hits(&hits, &truth, min_iou as f64)) {
+            per_name.entry(h.name.clone()).or_default().1.push((h.distance, ok));
+        }
+    }
+    Ok(report(per_name, min_iou, database.len(), frames, cuts))
+}
+
+fn report(
+    per_name: BTreeMap<String, (usize, Vec<(f32, bool)>)>,
+    iou: f32,
+    takes: usize,
+    frames: u64,
+    cuts: usize,
+) -> ContinuousReport {
+    let mut rows = Vec::new();
+    for (name, (appearances, hits)) in per_name {
+        let correct = hits.iter().filter(|h| h.1).count();
+        let ap = average_precision(hits.clone(), appearances);
+        rows.push(ContinuousRow {
+            name,
+            appearances,
+            retrieved: hits.len(),
+            correct,
+            faults: hits.len() - correct,
+            ap,
+        });
+    }
+    let sum = |f: fn(&ContinuousRow) -> usize| rows.iter().map(f).sum::<usize>();
+    let (app, ret, cor) = (sum(|r| r.appearances), sum(|r| r.retrieved), sum(|r| r.correct));
+    let ratio = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+    let named: Vec<&ContinuousRow> = rows.iter().filter(|r| r.appearances > 0).collect();
+    let map = if named.is_empty() { 0.0 } else { named.iter().map(|r| r.ap).sum::<f64>() / named.len() as f64 };
+    ContinuousReport { iou, takes, frames, cuts, recall: ratio(cor, app), precision: ratio(cor, ret), map, rows }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hit(a: u64, b: u64, name: &str, d: f32) -> RangeHit {
+        RangeHit { start: a, end: b, name: name.into(), distance: d, spans: 1 }
+    }
+
+    fn truth(a: u64, b: u64, name: &str) -> Truth {
+        Truth { name: name.into(), start: a, end: b }
+    }
+
+    #[test]
+    fn iou_of_overlaps() {
+        assert_eq!(iou((0, 10), (0, 10)), 1.0);
+        assert_eq!(iou((0, 10), (10, 20)), 0.0);
+        assert_eq!(iou((0, 10), (5, 15)), 5.0 / 15.0);
+        assert_eq!(iou((0, 30), (10, 20)), 1.0 / 3.0);
+    }
+
+    #[test]
+    fn hits_match_unmatched_truth_of_their_name_best_first() {
+        let t = [truth(0, 30, "A"), truth(30, 60, "A"), truth(60, 90, "B")];
+        // Two hits on the first A: the better one takes it, the other is a duplicate.
+        let hits = [hit(0, 28, "A", 0.5), hit(2, 30, "A", 0.4), hit(60, 90, "A", 0.1)];
+        assert_eq!(match_hits(&hits, &t, 0.5), [false, true, false]);
+        // A hit spanning two truths of its name has IoU 0.5 with neither at most.
+        let wide = [hit(0, 60, "A", 0.2)];
+        assert_eq!(match_hits(&wide, &t, 0.5), [true]);
+        assert_eq!(match_hits(&wide, &t, 0.51), [false]);
+        // The right name at the wrong place is a fault.
+        assert_eq!(match_hits(&[hit(30, 60, "B", 0.1)], &t, 0.5), [false]);
+    }
+
+    #[test]
+    fn average_precision_ranks_by_distance() {
+        assert_eq!(average_precision(vec![(0.1, true), (0.2, true)], 2), 1.0);
+        // Ranked: fault, correct: precision 1/2 at the only correct hit, of 2 appearances.
+        assert_eq!(average_precision(vec![(0.3, true), (0.1, false)], 2), 0.25);
+        assert_eq!(average_precision(Vec::new(), 3), 0.0);
+    }
+
+    #[test]
+    fn the_report_adds_up() {
+        let mut m = BTreeMap::new();
+        m.insert("A".to_string(), (2, vec![(0.1, true), (0.2, false)]));
+        m.insert("B".to_string(), (1, vec![]));
+        let r = report(m, 0.5, 1, 90, 4);
+        assert_eq!((r.recall, r.precision), (1.0 / 3.0, 0.5));
+        assert_eq!(r.rows[0].faults, 1);
+        assert_eq!(r.map, (0.5 + 0.0) / 2.0);
+    }
+}

@@ -1,0 +1,209 @@
+//! Search that answers with time ranges: where in a continuous take a named motion is.
+//!
+//! In a take nobody marked, the detector cuts each part on its own, and a technique often
+//! comes out as a run of two or three basic motions whose ends differ between parts, so
+//! neither one stored motion nor a range that all five parts share is the technique. The
+//! range search therefore looks at *windows*: every stretch `[c_i, c_j)` between two cut
+//! points of the take (the boundaries of all parts together, clustered), spanning at most
+//! [`RangeSearch::max_cuts`] of them. Each window is keyed whole — the paper's key, `6n`
+//! letters per representative site, every part over the same frames, from the stored raw
+//! frames ([`crate::range::Standardized`]) — and compared with the teacher motions (whole
+//! named basic motions, keyed the same way): its distance to a name is the mean level
+//! difference to that name's nearest teacher (angles along the circle), among teachers
+//! whose length is within [`RangeSearch::length_ratio`] of the window's. Windows then
+//! compete: the best (lowest distance) is kept, and every window overlapping a kept one by
+//! more than [`RangeSearch::max_overlap`] of the shorter is dropped, so hits do not overlap
+//! and each carries one name. A hit is a take range, its name, its distance and how many cut
+//! intervals it spans.
+
+use crate::key::{KeyParams, Ranges};
+use crate::part::Part;
+use crate::pipeline::PartSites;
+use crate::range::Standardized;
+use crate::search::distance::level_distance;
+
+/// A teacher motion: its name, its body key (parts in [`Part::ALL`] order) and length.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Exemplar {
+    pub name: String,
+    pub levels: Vec<u8>,
+    pub frames: u64,
+}
+
+/// One range found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RangeHit {
+    pub start: u64,
+    pub end: u64,
+    pub name: String,
+    pub distance: f32,
+    /// Cut intervals (detected basic motions, all parts together) the range spans.
+    pub spans: usize,
+}
+
+/// How body keys are made: the key settings and each part's sites.
+#[derive(Clone, Debug)]
+pub struct BodyKeyer {
+    pub params: KeyParams,
+    pub sites: PartSites,
+    pub ranges: Ranges,
+}
+
+impl BodyKeyer {
+    /// The body key of frames `[a, b)`: every part's key over the same frames, concatenated
+    /// in [`Part::ALL`] order. None when a part cannot be keyed there.
+    pub fn key(&self, frames: &Standardized, a: u64, b: u64) -> Option<Vec<u8>> {
+        let mut out = Vec::new();
+        for p in Part::ALL {
+            let (k, _) = frames.key(a, b, p, self.sites.of(p), &self.ranges, self.params).ok()?;
+            out.extend_from_slice(k.levels());
+        }
+        Some(out)
+    }
+
+    /// For each element of a body key, whether it is an angle (compared along the circle).
+    pub fn angles(&self) -> Vec<bool> {
+        let n = self.params.n;
+        let mut out = Vec::new();
+        for p in Part::ALL {
+            for _ in self.sites.of(p) {
+                out.extend((0..6 * n).map(|i| i / n >= 3));
+            }
+        }
+        out
+    }
+}
+
+/// The range search's settings and teachers.
+#[derive(Clone, Debug)]
+pub struct RangeSearch {
+    pub exemplars: Vec<Exemplar>,
+    angles: Vec<bool>,
+    m: u8,
+    /// A window spans at most this many cut intervals.
+    pub max_cuts: usize,
+    /// A teacher is compared with windows from `1/r` to `r` times its length.
+    pub length_ratio: f32,
+    /// Kept hits overlap by at most this fraction of the shorter one.
+    pub max_overlap: f32,
+}
+
+impl RangeSearch {
+    pub fn new(exemplars: Vec<Exemplar>, keyer: &BodyKeyer) -> RangeSearch {
+        RangeSearch {
+            exemplars,
+            angles: keyer.angles(),
+            m: keyer.params.m,
+            max_cuts: 4,
+            length_ratio: 1.6,
+            max_overlap: 0.2,
+        }
+    }
+
+    /// Mean level difference of two body keys.
+    fn distance(&self, a: &[u8], b: &[u8]) -> f32 {
+        let sum: u32 = a
+            .iter()
+            .zip(b)
+            .zip(&self.angles)
+            .map(|((&x, &y), &angle)| level_distance(x, y, angle, self.m) as u32)
+            .sum();
+        sum as f32 / a.len().max(1) as f32
+    }
+
+    /// The nearest name for a window key of `frames` frames, and its distance.
+    fn nearest(&self, key: &[u8], frames: u64) -> Option<(usize, f32)> {
+        let r = self.length_ratio;
+        self.exemplars
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| {
+                let q = frames as f32 / e.frames.max(1) as f32;
+                e.levels.len() == key.len() && q <= r && q >= 1.0 / r
+            })
+            .map(|(i, e)| (i, self.distance(key, &e.levels)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    }
+
+    /// The hits in a take: windows between the cut points `cuts` (sorted; the take's first
+    /// and last frame included), keyed by `key(a, b)`, best first, not overlapping.
+    pub fn search(&self, cuts: &[u64], key: impl Fn(u64, u64) -> Option<Vec<u8>>) -> Vec<RangeHit> {
+        let mut windows = Vec::new();
+        for i in 0..cuts.len() {
+            for j in i + 1..cuts.len().min(i + 1 + self.max_cuts) {
+                let (a, b) = (cuts[i], cuts[j]);
+                if b < a + 2 {
+                    continue;
+                }
+                let Some(k) = key(a, b) else { continue };
+                if let Some((e, d)) = self.nearest(&k, b - a) {
+                    windows.push(RangeHit {
+                        start: a,
+                        end: b,
+                        name: self.exemplars[e].name.clone(),
+                        distance: d,
+                        spans: j - i,
+                    });
+                }
+            }
+        }
+        windows.sort_by(|x, y| x.distance.total_cmp(&y.distance).then(x.start.cmp(&y.start)));
+        let mut kept: Vec<RangeHit> = Vec::new();
+        for w in windows {
+            if kept.iter().all(|k| overlap(k, &w) <= self.max_overlap) {
+                kept.push(w);
+            }
+        }
+        kept
+    }
+}
+
+/// Overlap of two ranges as a fraction of the shorter one.
+fn overlap(a: &RangeHit, b: &RangeHit) -> f32 {
+    let inter = a.end.min(b.end).saturating_sub(a.start.max(b.start));
+    let shorter = (a.end - a.start).min(b.end - b.start).max(1);
+    inter as f32 / shorter as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hit(a: u64, b: u64) -> RangeHit {
+        RangeHit { start: a, end: b, name: String::new(), distance: 0.0, spans: 1 }
+    }
+
+    #[test]
+    fn overlap_is_relative_to_the_shorter_range() {
+        assert_eq!(overlap(&hit(0, 10), &hit(10, 20)), 0.0);
+        assert_eq!(overlap(&hit(0, 10), &hit(5, 30)), 0.5);
+        assert_eq!(overlap(&hit(0, 100), &hit(10, 20)), 1.0);
+    }
+
+    /// Keys as plain numbers: a window's key is the level pattern of the names it covers.
+    #[test]
+    fn windows_compete_and_the_best_tile_the_take() {
+        let keyer =
+            BodyKeyer { params: KeyParams::new(2, 5).unwrap(), sites: PartSites::default(), ranges: Ranges::default() };
+        let len = keyer.angles().len();
+        let ex = |name: &str, level: u8| Exemplar { name: name.into(), levels: vec![level; len], frames: 30 };
+        let s = RangeSearch::new(vec![ex("A", 0), ex("B", 2)], &keyer);
+        // The take: A over 0..30 cut in two (0, 14, 30), then B over 30..60.
+        let cuts = [0, 14, 30, 60];
+        let key = |a: u64, b: u64| {
+            let level = if b <= 30 {
+                0
+            } else if a >= 30 {
+                2
+            } else {
+                1
+            };
+            // A window inside A's first half looks like A but is too short for it.
+            Some(vec![level; len]).filter(|_| b - a > 0)
+        };
+        let hits = s.search(&cuts, key);
+        let got: Vec<(u64, u64, &str)> = hits.iter().map(|h| (h.start, h.end, h.name.as_str())).collect();
+        assert_eq!(got, [(0, 30, "A"), (30, 60, "B")], "{hits:?}");
+        assert_eq!(hits[0].spans, 2, "A came as a run of two cut intervals");
+    }
+}
