@@ -55,6 +55,8 @@ pub struct ContinuousRow {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ContinuousReport {
     pub iou: f32,
+    /// Hits farther than this (mean level difference) were dropped; None: none dropped.
+    pub reject: Option<f32>,
     pub takes: usize,
     pub frames: u64,
     /// Cut points the detector gave (all takes).
@@ -134,10 +136,14 @@ pub fn join(
     Ok((Standardized::of_frames(&raw, cal, &SiteMap::default(), cfg.upper_frame, model), truth))
 }
 
-/// The cut points of a take: every part's detected boundaries together, clustered, with
-/// the take's first and last frame.
-pub fn cut_points(frames: &Standardized, detector: &DetectorConfig) -> Vec<u64> {
+/// The cut points of a take: every part's detected boundaries together, and every `grid`
+/// frames (0: none) where the detector may have missed one, clustered, with the take's
+/// first and last frame.
+pub fn cut_points(frames: &Standardized, detector: &DetectorConfig, grid: u64) -> Vec<u64> {
     let mut all = Vec::new();
+    if grid > 0 {
+        all.extend((1..frames.len() as u64 / grid).map(|k| k * grid));
+    }
     for p in Part::ALL {
         all.extend(crate::segment::detect(detector, FPS, p.default_sites(), frames.as_slice()));
     }
@@ -199,13 +205,109 @@ pub fn average_precision(mut ranked: Vec<(f32, bool)>, appearances: usize) -> f6
     sum / appearances as f64
 }
 
+/// The hits of every database take, each marked correct or not, and the truth's names.
+struct Searched {
+    hits: Vec<(RangeHit, bool)>,
+    truth: Vec<Truth>,
+    frames: u64,
+    cuts: usize,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn search_takes(
+    w: Windows,
+    search: &RangeSearch,
+    keyer: &BodyKeyer,
+    database: &[PathBuf],
+    cfg: &PipelineConfig,
+    model: &StandardModel,
+    min_iou: f32,
+    progress: &mut impl FnMut(&Path, usize),
+) -> Result<Searched, ContinuousError> {
+    let mut out = Searched { hits: Vec::new(), truth: Vec::new(), frames: 0, cuts: 0 };
+    for d in database {
+        let (std, truth) = join(d, cfg, model)?;
+        let points = cut_points(&std, &cfg.detector, w.grid);
+        out.frames += std.len() as u64;
+        out.cuts += points.len();
+        let hits = search.search(&points, |a, b| keyer.key(&std, a, b));
+        progress(d, hits.len());
+        let ok = match_hits(&hits, &truth, min_iou as f64);
+        out.hits.extend(hits.into_iter().zip(ok));
+        out.truth.extend(truth);
+    }
+    Ok(out)
+}
+
+/// The reject distance that maximizes (recall + precision) / 2 over the searched takes
+/// (None: keeping every hit is best).
+fn best_reject(runs: &[Searched]) -> Option<f32> {
+    let mut candidates: Vec<f32> = runs.iter().flat_map(|r| r.hits.iter().map(|h| h.0.distance)).collect();
+    candidates.sort_by(f32::total_cmp);
+    candidates.dedup();
+    let score = |tau: f32| -> f64 {
+        let mut total = 0.0;
+        for r in runs {
+            let kept: Vec<&(RangeHit, bool)> = r.hits.iter().filter(|h| h.0.distance <= tau).collect();
+            let correct = kept.iter().filter(|h| h.1).count() as f64;
+            let recall = correct / r.truth.len().max(1) as f64;
+            let precision = if kept.is_empty() { 0.0 } else { correct / kept.len() as f64 };
+            total += (recall + precision) / 2.0;
+        }
+        total / runs.len().max(1) as f64
+    };
+    let all = score(f32::INFINITY);
+    let best =
+        candidates.into_iter().map(|t| (t, score(t))).max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.total_cmp(&a.0)));
+    best.filter(|&(_, s)| s > all).map(|(t, _)| t)
+}
+
+/// How hits are thresholded.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Reject {
+    /// Keep every hit.
+    None,
+    /// Drop hits farther than this.
+    At(f32),
+    /// Chosen on the teacher files alone: every ordered pair of them, one the teachers, the
+    /// other joined and searched; the distance with the best mean (recall + precision) / 2.
+    Teachers,
+}
+
+/// Which windows are searched.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Windows {
+    /// Extra cut points every this many frames (0: detected boundaries only).
+    pub grid: u64,
+    /// A window spans at most this many cut intervals.
+    pub max_cuts: usize,
+}
+
+impl Default for Windows {
+    /// A cut point at least every 5 frames (1/6 s), windows of up to 12 intervals (2 s at
+    /// the grid alone): chosen after seeing the Shorin-ryu continuous figures (README).
+    fn default() -> Self {
+        Windows { grid: 5, max_cuts: 12 }
+    }
+}
+
+impl Windows {
+    fn apply(self, mut s: RangeSearch) -> RangeSearch {
+        s.max_cuts = self.max_cuts;
+        s
+    }
+}
+
 /// Runs the evaluation: `progress` hears each take as it is searched.
+#[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     teachers: &[PathBuf],
     database: &[PathBuf],
     cfg: &PipelineConfig,
     model: &StandardModel,
     min_iou: f32,
+    reject: Reject,
+    w: Windows,
     mut progress: impl FnMut(&Path, usize),
 ) -> Result<ContinuousReport, ContinuousError> {
     let keyer = BodyKeyer {
@@ -213,28 +315,44 @@ pub fn evaluate(
         sites: cfg.sites.clone(),
         ranges: cfg.ranges_or_default(model),
     };
-    let search = RangeSearch::new(exemplars(teachers, &keyer, cfg, model)?, &keyer);
+    let tau = match reject {
+        Reject::None => None,
+        Reject::At(t) => Some(t),
+        Reject::Teachers => {
+            if teachers.len() < 2 {
+                return Err(ContinuousError::Setup(
+                    "choosing the reject distance needs 2 or more teacher files".into(),
+                ));
+            }
+            let mut runs = Vec::new();
+            for (i, a) in teachers.iter().enumerate() {
+                let search = w.apply(RangeSearch::new(exemplars(std::slice::from_ref(a), &keyer, cfg, model)?, &keyer));
+                for (j, b) in teachers.iter().enumerate() {
+                    if i != j {
+                        let b = std::slice::from_ref(b);
+                        runs.push(search_takes(w, &search, &keyer, b, cfg, model, min_iou, &mut progress)?);
+                    }
+                }
+            }
+            best_reject(&runs)
+        }
+    };
+    let search = w.apply(RangeSearch::new(exemplars(teachers, &keyer, cfg, model)?, &keyer));
     if search.exemplars.is_empty() {
         return Err(ContinuousError::Setup("the teacher files give no motion to compare with".into()));
     }
+    let run = search_takes(w, &search, &keyer, database, cfg, model, min_iou, &mut progress)?;
     // name → (appearances, scored hits)
     let mut per_name: BTreeMap<String, (usize, Vec<(f32, bool)>)> = BTreeMap::new();
-    let (mut frames, mut cuts) = (0u64, 0usize);
-    for d in database {
-        let (std, truth) = join(d, cfg, model)?;
-        let points = cut_points(&std, &cfg.detector);
-        frames += std.len() as u64;
-        cuts += points.len();
-        let hits = search.search(&points, |a, b| keyer.key(&std, a, b));
-        progress(d, hits.len());
-        for t in &truth {
-            per_name.entry(t.name.clone()).or_default().0 += 1;
-        }
-        for (h, ok) in hits.iter().zip(match_hits(&hits, &truth, min_iou as f64)) {
-            per_name.entry(h.name.clone()).or_default().1.push((h.distance, ok));
-        }
+    for t in &run.truth {
+        per_name.entry(t.name.clone()).or_default().0 += 1;
     }
-    Ok(report(per_name, min_iou, database.len(), frames, cuts))
+    for (h, ok) in run.hits.iter().filter(|h| tau.is_none_or(|t| h.0.distance <= t)) {
+        per_name.entry(h.name.clone()).or_default().1.push((h.distance, *ok));
+    }
+    let mut r = report(per_name, min_iou, database.len(), run.frames, run.cuts);
+    r.reject = tau;
+    Ok(r)
 }
 
 fn report(
@@ -262,7 +380,17 @@ fn report(
     let ratio = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
     let named: Vec<&ContinuousRow> = rows.iter().filter(|r| r.appearances > 0).collect();
     let map = if named.is_empty() { 0.0 } else { named.iter().map(|r| r.ap).sum::<f64>() / named.len() as f64 };
-    ContinuousReport { iou, takes, frames, cuts, recall: ratio(cor, app), precision: ratio(cor, ret), map, rows }
+    ContinuousReport {
+        iou,
+        reject: None,
+        takes,
+        frames,
+        cuts,
+        recall: ratio(cor, app),
+        precision: ratio(cor, ret),
+        map,
+        rows,
+    }
 }
 
 #[cfg(test)]

@@ -90,6 +90,18 @@ pub struct Args {
     /// --continuous: the IoU a hit needs with a truth range of its name.
     #[arg(long, default_value_t = 0.5, requires = "continuous")]
     iou: f32,
+    /// --continuous: drop hits farther than this mean level difference; `teachers` (the
+    /// default) chooses it on the teacher files alone (each ordered pair, one the teachers,
+    /// the other joined and searched), `none` keeps every hit.
+    #[arg(long, default_value = "teachers", requires = "continuous")]
+    reject: String,
+    /// --continuous: extra cut points every this many frames besides the detected
+    /// boundaries (0: detected only).
+    #[arg(long, default_value_t = continuous::Windows::default().grid, requires = "continuous")]
+    grid: u64,
+    /// --continuous: the most cut intervals one window spans.
+    #[arg(long, default_value_t = continuous::Windows::default().max_cuts, requires = "continuous")]
+    window_cuts: usize,
 }
 
 /// `ranked` alone retrieves, for each name, as many motions as it appears (R).
@@ -139,7 +151,15 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
 /// `--continuous`: range search in joined takes, scored by IoU.
 fn run_continuous(a: &Args, cfg: &PipelineConfig) -> anyhow::Result<ExitCode> {
     let model = buyofu::standardize::StandardModel::default();
-    let report = continuous::evaluate(&a.teacher, &a.database, cfg, &model, a.iou, |path, hits| {
+    let reject = match a.reject.as_str() {
+        "teachers" => continuous::Reject::Teachers,
+        "none" => continuous::Reject::None,
+        x => continuous::Reject::At(
+            x.parse().map_err(|_| anyhow::anyhow!("--reject {x}: a distance, `teachers` or `none`"))?,
+        ),
+    };
+    let windows = continuous::Windows { grid: a.grid, max_cuts: a.window_cuts };
+    let report = continuous::evaluate(&a.teacher, &a.database, cfg, &model, a.iou, reject, windows, |path, hits| {
         eprintln!("searched {}: {hits} ranges", path.display());
     })?;
     if a.json {
@@ -147,8 +167,12 @@ fn run_continuous(a: &Args, cfg: &PipelineConfig) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     println!(
-        "continuous: {} takes, {} frames, {} cut points; hit correct at IoU >= {}",
-        report.takes, report.frames, report.cuts, report.iou
+        "continuous: {} takes, {} frames, {} cut points; hit correct at IoU >= {}; reject distance {}",
+        report.takes,
+        report.frames,
+        report.cuts,
+        report.iou,
+        report.reject.map_or("none".to_string(), |t| format!("{t:.3}"))
     );
     println!("{:<34} {:>6} {:>9} {:>7} {:>6} {:>6}", "name", "appear", "retrieved", "correct", "faults", "AP");
     for r in &report.rows {

@@ -1,0 +1,66 @@
+//! `buyofu eval --continuous` on a few Shorin-ryu clips per name, joined into one take: the
+//! range search finds most of them where they are, the JSON adds up, and the reject distance
+//! is chosen on the teacher files. Skipped when `../shared/data` is absent.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The first `per_name` clips of every name of a session, pointed at `data`.
+fn subset(session: u32, data: &Path, per_name: usize, out: &Path) -> PathBuf {
+    let src = format!("{}/eval/shorinryu-session{session}.tsv", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(src).unwrap();
+    let mut rows: Vec<String> = Vec::new();
+    let mut seen: Vec<(String, usize)> = Vec::new();
+    for l in text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()) {
+        let name = l.split('\t').nth(1).unwrap().to_string();
+        let k = match seen.iter_mut().find(|(n, _)| *n == name) {
+            Some(e) => {
+                e.1 += 1;
+                e.1
+            }
+            None => {
+                seen.push((name, 1));
+                1
+            }
+        };
+        if k <= per_name {
+            rows.push(l.replacen("../../shared/data", &data.display().to_string(), 1));
+        }
+    }
+    let path = out.join(format!("s{session}.tsv"));
+    std::fs::write(&path, rows.join("\n") + "\n").unwrap();
+    path
+}
+
+#[test]
+fn continuous_takes_are_searched_by_name_and_scored_by_iou() {
+    let Some(data) = common::shared_data() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let (t1, t2, db) =
+        (subset(1, &data, 3, dir.path()), subset(2, &data, 3, dir.path()), subset(3, &data, 3, dir.path()));
+    let out = Command::new(env!("CARGO_BIN_EXE_buyofu"))
+        .args(["eval", "--continuous", "--json", "--teacher"])
+        .arg(&t1)
+        .arg("--teacher")
+        .arg(&t2)
+        .arg("--database")
+        .arg(&db)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = r["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 12, "{r}");
+    let total = |k: &str| rows.iter().map(|x| x[k].as_u64().unwrap()).sum::<u64>();
+    assert_eq!(total("appearances"), 36);
+    assert_eq!(total("retrieved"), total("correct") + total("faults"));
+    let (recall, precision) = (r["recall"].as_f64().unwrap(), r["precision"].as_f64().unwrap());
+    assert_eq!(recall, total("correct") as f64 / 36.0);
+    println!("continuous, 3 clips per name: recall {recall:.3} precision {precision:.3} mAP {}", r["map"]);
+    // Far above what stored basic motions gave (recall 0.23 at best per part, ~0 for body).
+    assert!(recall > 0.6 && precision > 0.6, "{r}");
+    assert!(r["reject"].as_f64().is_some(), "the reject distance is chosen on the teachers: {r}");
+}
