@@ -141,8 +141,8 @@ pub fn join(
 /// first and last frame.
 pub fn cut_points(frames: &Standardized, detector: &DetectorConfig, grid: u64) -> Vec<u64> {
     let mut all = Vec::new();
-    if grid > 0 {
-        all.extend((1..frames.len() as u64 / grid).map(|k| k * grid));
+    if let Some(steps) = (frames.len() as u64).checked_div(grid) {
+        all.extend((1..steps).map(|k| k * grid));
     }
     for p in Part::ALL {
         all.extend(crate::segment::detect(detector, FPS, p.default_sites(), frames.as_slice()));
