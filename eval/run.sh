@@ -83,6 +83,19 @@ if [ -d "$data" ]; then
     printf '%s\t%s,%s\t' "$3" "$1" "$2" >> "$tmp/chosen"
     cat "$tmp/choose$3.json" >> "$tmp/chosen"
   done
+  # Continuous (issue 12): each rotation's database session joined into one take, boundaries
+  # detected, names searched as time ranges, IoU >= 0.5; reject distance chosen on the teachers.
+  echo "== Shorin-ryu, continuous takes (buyofu eval --continuous, default key, IoU >= 0.5)"
+  printf '%-3s %-9s %6s %6s %6s %7s\n' db teachers recall prec. mAP reject
+  for rot in "1 2 3" "1 3 2" "2 3 1"; do
+    set -- $rot
+    "$bin" eval --continuous --json --teacher "$tmp/shorin$1.tsv" --teacher "$tmp/shorin$2.tsv" \
+      --database "$tmp/shorin$3.tsv" 2>/dev/null | python3 -c '
+import json, sys
+r = json.load(sys.stdin)
+print(f"{sys.argv[1]:<3} {sys.argv[2]:<9} {r[\"recall\"]:>6.3f} {r[\"precision\"]:>6.3f} {r[\"map\"]:>6.3f} {r[\"reject\"] or 0:>7.3f}")' "$3" "$1,$2"
+  done
+
   echo "== Shorin-ryu, settings chosen per rotation on its teacher sessions only"
   python3 - "$tmp/chosen" <<'PY'
 import json, sys
@@ -113,3 +126,6 @@ echo "synthetic: no body tables (the simulator's truth has per-part rows only, n
 for k in 1 2 3; do cp "$syn/a$((k - 1)).tsv" "$syn/actor$k.tsv"; done
 table "synthetic kata, paper key (n=5 m=5, right foot, hands)" $parts "$syn/actor" .tsv "${paper[@]}"
 table "synthetic kata, default key (n=8 m=9, both feet, hand+forearm; picked on Shorin-ryu)" $parts "$syn/actor" .tsv
+
+# Bandai Namco, pre-cut, leave-styles-out (issue 12), default key.
+"$root/eval/bandai.sh"
