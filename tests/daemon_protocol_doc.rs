@@ -83,7 +83,17 @@ fn every_example_of_the_protocol_document_gets_a_reply_of_its_shape() {
     let motion = w.wait_push("MOTION", Duration::from_secs(3));
     doc.push("MOTION", &motion);
 
-    for label in ["takes", "motions", "motion", "motion.frames", "motion.standardized", "devices"] {
+    for label in [
+        "takes",
+        "motions",
+        "motion",
+        "motion.frames",
+        "motion.standardized",
+        "devices",
+        "export",
+        "export.range",
+        "export.motions",
+    ] {
         doc.send(&mut q, label);
     }
 

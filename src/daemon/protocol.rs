@@ -8,6 +8,7 @@
 
 use super::catalog::CatalogError;
 use crate::dictionary::DictionaryError;
+use crate::export::ExportError;
 use crate::ingest::IngestError;
 use crate::range::RangeError;
 use crate::store::StoreError;
@@ -69,6 +70,9 @@ pub enum Code {
     NoSharedRanges,
     /// A `knn` search for a name no teacher motion (of that part, or range) carries.
     NotTaught,
+    /// The reply would be over a bound (an export of too many frames, or a list of files
+    /// past one reply's size): the message says the bound and how to ask in parts.
+    TooLarge,
     /// A fault of the daemon or its database (the message says which).
     Internal,
 }
@@ -95,12 +99,13 @@ impl Code {
             Code::BlankKey => "blank_key",
             Code::NotTaught => "not_taught",
             Code::NoSharedRanges => "no_shared_ranges",
+            Code::TooLarge => "too_large",
             Code::Internal => "internal",
         }
     }
 
     /// Every code (for the documentation test).
-    pub const ALL: [Code; 20] = [
+    pub const ALL: [Code; 21] = [
         Code::LineTooLong,
         Code::BadJson,
         Code::NotObject,
@@ -120,6 +125,7 @@ impl Code {
         Code::BlankKey,
         Code::NoSharedRanges,
         Code::NotTaught,
+        Code::TooLarge,
         Code::Internal,
     ];
 }
@@ -209,6 +215,29 @@ impl From<RangeError> for ProtoError {
             RangeError::Store(e) => ProtoError::internal(format!("database: {e}")),
             e @ RangeError::NotCalibrated { .. } => ProtoError::new(Code::NotCalibrated, e.to_string()),
             e @ (RangeError::Hole { .. } | RangeError::Beyond { .. }) => ProtoError::bad_argument(e.to_string()),
+        }
+    }
+}
+
+/// Exporting: the ids and the range are the client's, a take that cannot give the 15
+/// sites (or has none of one in the range) the take's state, the store the daemon's.
+impl From<ExportError> for ProtoError {
+    fn from(e: ExportError) -> ProtoError {
+        match e {
+            ExportError::Store(e) => e.into(),
+            ExportError::NoTake(id) => ProtoError::new(Code::NoSuchTake, format!("no take {id}")),
+            ExportError::NoMotion(id) => ProtoError::new(Code::NoSuchMotion, format!("no basic motion {id}")),
+            e @ ExportError::NotCalibrated(_) => ProtoError::new(Code::NotCalibrated, e.to_string()),
+            e @ (ExportError::Beyond { .. }
+            | ExportError::Empty { .. }
+            | ExportError::Gap { .. }
+            | ExportError::UnknownFormat(_)
+            | ExportError::UnknownFrame(_)
+            | ExportError::BadOffset { .. }) => ProtoError::bad_argument(e.to_string()),
+            e @ (ExportError::NoSample { .. } | ExportError::MissingSite { .. }) => {
+                ProtoError::new(Code::BadState, e.to_string())
+            }
+            e @ ExportError::Io { .. } => ProtoError::internal(e),
         }
     }
 }

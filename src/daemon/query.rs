@@ -1,5 +1,5 @@
 //! The query socket's commands (downstream programs): motions, takes, devices, the
-//! latest frame, and the searches ([`super::search`]). `watch` is handled by the
+//! latest frame, exports (BVH, CSV) and the searches ([`super::search`]). `watch` is handled by the
 //! connection itself ([`super::watch`]). Every command here only reads (a search may catch
 //! the stored motion-word dictionary up with motions named since).
 
@@ -7,6 +7,7 @@ use super::call::{Call, Commands, Socket};
 use super::json::{self, Kind};
 use super::protocol::{CmdResult, Code, ProtoError, Reply, DEFAULT_LIMIT, MAX_LIMIT};
 use super::search;
+use crate::export::{self, Format, FrameKind, What};
 use crate::fields;
 use crate::range::{self, Standardized};
 use crate::store::{MotionId, MotionRecord, StoreError, TakeId};
@@ -18,6 +19,7 @@ use serde_json::Value;
 pub fn commands() -> Commands {
     let mut c = Commands::new(Socket::Query);
     c.add("motion", motion).add("motions", motions).add("takes", takes).add("devices", devices).add("poll", poll);
+    c.add("export", export);
     c.add("search", search::search)
         .add("search.like", search::search_like)
         .add("search.key", search::search_key)
@@ -164,4 +166,113 @@ fn poll(c: &Call<'_>) -> CmdResult {
             "frame" => frame,
         },
     ))
+}
+
+/// The most frames one `export` reads (one hour at 30 fps): the daemon holds them while it
+/// writes the text, and writes it again for each page.
+pub const MAX_EXPORT_FRAMES: u64 = 108_000;
+/// The text one `export` reply carries (bytes): the default, and the bounds of `"limit"`.
+pub const EXPORT_PAGE: u64 = 4 << 20;
+pub const MIN_EXPORT_PAGE: u64 = 64 << 10;
+pub const MAX_EXPORT_PAGE: u64 = 16 << 20;
+/// The most motions one `export` lists.
+pub const MAX_EXPORT_MOTIONS: usize = 100;
+
+/// `export {take, from?, to?} | {motion} | {motions}`, `format?`, `frame?`, `offset?`,
+/// `limit?`: the files `buyofu export --db` writes, their text in the reply (the daemon
+/// writes no file a client names). One take range or motion comes in pages of whole lines
+/// (`offset`: 0 or the page's `next`); a list of motions in one reply, every file whole.
+fn export(c: &Call<'_>) -> CmdResult {
+    let r = c.req;
+    r.allow(&["take", "from", "to", "motion", "motions", "format", "frame", "offset", "limit"])?;
+    let bad = |msg: String| ProtoError::bad_argument(format!("export: {msg}"));
+    let format = match r.opt_str("format")? {
+        None => Format::Bvh,
+        Some(s) => s.parse::<Format>().map_err(|e| bad(format!("\"format\": {e}")))?,
+    };
+    let kind = match r.opt_str("frame")? {
+        None => FrameKind::Raw,
+        Some(s) => s.parse::<FrameKind>().map_err(|e| bad(format!("\"frame\": {e}")))?,
+    };
+    let limit = r.opt_u64("limit")?.unwrap_or(EXPORT_PAGE);
+    if !(MIN_EXPORT_PAGE..=MAX_EXPORT_PAGE).contains(&limit) {
+        return Err(bad(format!("\"limit\" is {limit} bytes; it must be {MIN_EXPORT_PAGE} to {MAX_EXPORT_PAGE}")));
+    }
+    let offset = r.opt_u64("offset")?;
+    let (take, from, to, motion) = (r.opt_u64("take")?, r.opt_u64("from")?, r.opt_u64("to")?, r.opt_u64("motion")?);
+    if take.is_none() && (from.is_some() || to.is_some()) {
+        return Err(bad("\"from\" and \"to\" are frames of a \"take\": give the take".into()));
+    }
+    let list = export_list(r)?;
+    let what: Vec<What> = match (take, motion, list) {
+        (Some(t), None, None) => vec![What::Take { take: TakeId(t), from, to }],
+        (None, Some(m), None) => vec![What::Motion(MotionId(m))],
+        (None, None, Some(ids)) => ids.into_iter().map(What::Motion).collect(),
+        _ => {
+            return Err(bad(
+                "give one of \"take\" (with \"from\" and \"to\" for a range), \"motion\" or \"motions\"".into()
+            ))
+        }
+    };
+    let many = r.has("motions");
+    if many && offset.is_some() {
+        return Err(bad("\"offset\" pages one file (a take, a range or a motion), not a list of motions".into()));
+    }
+    let store = &c.ctx.store;
+    let selections = what.into_iter().map(|w| export::select(store, w)).collect::<Result<Vec<_>, _>>()?;
+    let frames: u64 = selections.iter().map(|s| s.to - s.from).sum();
+    if frames > MAX_EXPORT_FRAMES {
+        let how = if many { "ask for fewer motions at a time" } else { "export it in ranges (\"from\", \"to\")" };
+        return Err(ProtoError::new(
+            Code::TooLarge,
+            format!("export: {frames} frames asked for; one export reads at most {MAX_EXPORT_FRAMES}: {how}"),
+        ));
+    }
+    let cfg = c.ctx.pipeline();
+    let mut files = Vec::with_capacity(selections.len());
+    let mut bytes = 0u64;
+    for sel in &selections {
+        let f = export::SiteFrames::read(store, sel, kind, &cfg, &c.ctx.model)?;
+        let page = if many {
+            export::page(&f, format, 0, usize::MAX)?
+        } else {
+            export::page(&f, format, offset.unwrap_or(0), limit as usize)?
+        };
+        bytes += page.text.len() as u64;
+        if many && bytes > limit {
+            return Err(ProtoError::new(
+                Code::TooLarge,
+                format!(
+                    "export: the {} files come to more than {limit} bytes (\"limit\"): ask for them one at a time, each in pages",
+                    selections.len()
+                ),
+            ));
+        }
+        files.push(serde_json::json!({
+            "file": export::file_name(sel, format),
+            "take": sel.take.id.0,
+            "frames": [sel.from, sel.to],
+            "motion": sel.motion.as_ref().map(|m| m.id.0),
+            "bytes": page.bytes,
+            "offset": page.offset,
+            "next": page.next,
+            "text": page.text,
+        }));
+    }
+    Ok(Reply::new("EXPORT", fields! { "format" => format.extension(), "frame" => kind.to_string(), "files" => files }))
+}
+
+/// `"motions"` of `export`: 1 to [`MAX_EXPORT_MOTIONS`] motion ids.
+fn export_list(r: &super::protocol::Request) -> Result<Option<Vec<MotionId>>, ProtoError> {
+    let Some(v) = r.args.get("motions").filter(|v| !v.is_null()) else { return Ok(None) };
+    let bad = || {
+        ProtoError::bad_argument(format!(
+            "export: \"motions\" must be an array of 1 to {MAX_EXPORT_MOTIONS} motion ids (non-negative integers)"
+        ))
+    };
+    let ids = v.as_array().ok_or_else(bad)?;
+    if ids.is_empty() || ids.len() > MAX_EXPORT_MOTIONS {
+        return Err(bad());
+    }
+    ids.iter().map(|i| i.as_u64().map(MotionId).ok_or_else(bad)).collect::<Result<Vec<_>, _>>().map(Some)
 }

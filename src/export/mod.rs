@@ -7,7 +7,8 @@
 //! - [`SiteFrames::read`] reads those raw frames from the store, in [`Site::ALL`] order
 //!   whatever the take's sensor order, either as recorded (the tracker frame) or standardized
 //!   with the take's own calibration and site map ([`FrameKind`]).
-//! - [`bvh::write`] and [`csv::write`] write them; [`file_name`] names a file in a folder.
+//! - [`bvh::write`] and [`csv::write`] write them; [`file_name`] names a file in a folder;
+//!   [`page`] cuts the text into pages of whole lines (the daemon's replies).
 //!
 //! Samples a frame marks invalid keep the site's last valid pose in BVH (a joint cannot be
 //! absent) and are empty fields in CSV.
@@ -47,6 +48,8 @@ pub enum ExportError {
     UnknownFormat(String),
     #[error("unknown frame '{0}' (raw or standardized)")]
     UnknownFrame(String),
+    #[error("offset {offset} is not the start of a line of the {bytes}-byte file (give 0, or a page's next offset)")]
+    BadOffset { offset: u64, bytes: u64 },
     #[error(transparent)]
     Store(#[from] StoreError),
     #[error("{path}: {source}")]
@@ -288,6 +291,97 @@ pub fn write(frames: &SiteFrames, format: Format, out: &mut impl Write) -> std::
     match format {
         Format::Bvh => bvh::write(frames, out),
         Format::Csv => csv::write(frames, out),
+    }
+}
+
+/// One page of an export's text: whole lines, from byte `offset` of the file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Page {
+    pub text: String,
+    pub offset: u64,
+    /// The whole file's size in bytes.
+    pub bytes: u64,
+    /// Where the next page starts; `None` on the last.
+    pub next: Option<u64>,
+}
+
+/// The page of the file [`write`] gives for `frames` that starts at `offset` (0, or the
+/// `next` of the page before): as many whole lines as fit in `limit` bytes (at least one).
+/// Pages laid end to end are the file, byte for byte. The file is written again for each
+/// page, and only the page is kept.
+pub fn page(frames: &SiteFrames, format: Format, offset: u64, limit: usize) -> Result<Page, ExportError> {
+    let mut w = Window { offset, limit: limit.max(1), ..Window::default() };
+    write(frames, format, &mut w).map_err(|source| ExportError::Io { path: "the export's text".into(), source })?;
+    let bytes = w.pos;
+    let at_line = offset == 0 || (offset < bytes && w.before == Some(b'\n'));
+    if !at_line {
+        return Err(ExportError::BadOffset { offset, bytes });
+    }
+    let mut buf = w.buf;
+    if offset + (buf.len() as u64) < bytes {
+        if let Some(i) = buf.iter().rposition(|&b| b == b'\n') {
+            buf.truncate(i + 1);
+        }
+    }
+    let end = offset + buf.len() as u64;
+    // The writers write ASCII, and a page ends at a line end: always valid UTF-8.
+    let text = String::from_utf8(buf).unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned());
+    Ok(Page { text, offset, bytes, next: (end < bytes).then_some(end) })
+}
+
+/// A writer that counts every byte and keeps those from `offset`: `limit` bytes, then on to
+/// the end of the line in progress when no line has ended yet.
+#[derive(Default)]
+struct Window {
+    offset: u64,
+    limit: usize,
+    /// Bytes written so far.
+    pos: u64,
+    buf: Vec<u8>,
+    /// The byte just before `offset`.
+    before: Option<u8>,
+    /// Whether `buf` holds a line end.
+    has_line: bool,
+    full: bool,
+}
+
+impl Write for Window {
+    fn write(&mut self, data: &[u8]) -> std::io::Result<usize> {
+        let start = self.pos;
+        self.pos += data.len() as u64;
+        if self.offset > start && self.offset <= self.pos {
+            self.before = Some(data[(self.offset - 1 - start) as usize]);
+        }
+        if self.full || self.pos <= self.offset {
+            return Ok(data.len());
+        }
+        let mut chunk = &data[self.offset.saturating_sub(start) as usize..];
+        while !self.full && !chunk.is_empty() {
+            let room = self.limit.saturating_sub(self.buf.len());
+            let n = if room > 0 {
+                room.min(chunk.len())
+            } else if self.has_line {
+                self.full = true;
+                break;
+            } else {
+                // A line longer than the page: all of it.
+                match chunk.iter().position(|&b| b == b'\n') {
+                    Some(i) => {
+                        self.full = true;
+                        i + 1
+                    }
+                    None => chunk.len(),
+                }
+            };
+            self.has_line |= chunk[..n].contains(&b'\n');
+            self.buf.extend_from_slice(&chunk[..n]);
+            chunk = &chunk[n..];
+        }
+        Ok(data.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
     }
 }
 

@@ -239,3 +239,39 @@ fn round_trip_of_tilted_sensors_measures_key_agreement() {
     assert!(ka.len() > 10);
     assert!(same * 10 >= ka.len() * 9, "{same} of {}", ka.len());
 }
+
+#[test]
+fn pages_of_whole_lines_laid_end_to_end_are_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let (store, take) = store_with_take(dir.path(), 3.0);
+    let cfg = PipelineConfig::default();
+    let model = StandardModel::default();
+    let sel = select(&store, What::Take { take, from: None, to: None }).unwrap();
+    let frames = SiteFrames::read(&store, &sel, FrameKind::Raw, &cfg, &model).unwrap();
+    for format in [Format::Bvh, Format::Csv] {
+        let mut whole = Vec::new();
+        write(&frames, format, &mut whole).unwrap();
+        // One page holds it all.
+        let p = page(&frames, format, 0, usize::MAX).unwrap();
+        assert_eq!((p.text.as_bytes(), p.bytes, p.next), (&whole[..], whole.len() as u64, None));
+        // Small pages (smaller than a BVH motion line too): whole lines, end to end.
+        for limit in [100, 4096] {
+            let (mut text, mut offset, mut pages) = (String::new(), Some(0), 0);
+            while let Some(o) = offset {
+                let p = page(&frames, format, o, limit).unwrap();
+                assert!(p.text.ends_with('\n'), "{format:?} page at {o}");
+                assert!(p.text.len() <= limit || p.text.lines().count() == 1, "{format:?} page at {o}");
+                assert_eq!(p.bytes, whole.len() as u64);
+                text.push_str(&p.text);
+                offset = p.next;
+                pages += 1;
+            }
+            assert_eq!(text.as_bytes(), &whole[..], "{format:?} in pages of {limit}");
+            assert!(pages > 1);
+        }
+        // An offset inside a line, or past the end, is refused.
+        assert!(matches!(page(&frames, format, 3, 4096), Err(ExportError::BadOffset { offset: 3, .. })));
+        let past = whole.len() as u64;
+        assert!(matches!(page(&frames, format, past, 4096), Err(ExportError::BadOffset { .. })));
+    }
+}

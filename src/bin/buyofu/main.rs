@@ -81,7 +81,7 @@ enum Command {
     Search(SearchArgs),
     /// Import BVH or ASF/AMC files into a database (offline: no daemon on it).
     Import(offline::ImportArgs),
-    /// A take, a frame range or a basic motion as BVH or CSV (offline: --db).
+    /// A take, a frame range or a basic motion as BVH or CSV (query socket, or --db offline).
     Export(export::Args),
     /// What a BVH or ASF/AMC file is made of: joints, where the 15 sites go and why, units, axes.
     Inspect(inspect::Args),
@@ -127,9 +127,9 @@ struct SearchArgs {
     /// The SEARCH object as one JSON line.
     #[arg(long)]
     json: bool,
-    /// Export every hit into this directory (offline, with --db): a motion per part hit, the
-    /// frame range per body hit.
-    #[arg(long, value_name = "DIR", requires = "db")]
+    /// Export every hit into this directory (offline with --db, else through the daemon): a
+    /// motion per part hit, the frame range per body hit.
+    #[arg(long, value_name = "DIR")]
     export: Option<std::path::PathBuf>,
     /// The format of --export: bvh or csv.
     #[arg(long, default_value = "bvh", requires = "export")]
@@ -168,12 +168,13 @@ fn run(command: Command, s: &SocketArgs) -> anyhow::Result<ExitCode> {
             match (a.db, a.export) {
                 (Some(db), Some(dir)) => search::run_export(&db, q, &dir, a.export_format, a.export_frame),
                 (Some(db), None) => search::run(&db, q),
-                (None, _) => online::search(q, s),
+                (None, Some(dir)) => online::search_export(q, s, &dir, a.export_format, a.export_frame),
+                (None, None) => online::search(q, s),
             }
         }
         Command::Import(a) => offline::import(a),
         Command::Inspect(a) => inspect::run(a),
-        Command::Export(a) => export::run(a),
+        Command::Export(a) => export::run(a, s),
         Command::Motions(a) => match a.db.clone() {
             Some(db) => offline::motions(&db, a),
             None => online::motions(

@@ -342,6 +342,23 @@ pub fn search(q: SearchQuery, s: &SocketArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// [`search`], then every hit exported into `dir` through the daemon (on the same
+/// connection), as the offline `search --db … --export` writes them.
+pub fn search_export(
+    q: SearchQuery,
+    s: &SocketArgs,
+    dir: &std::path::Path,
+    format: buyofu::export::Format,
+    kind: buyofu::export::FrameKind,
+) -> anyhow::Result<ExitCode> {
+    let mut c = s.connect(Socket::Query)?;
+    let v = c.request(q.request()?)?;
+    show::emit(&v, q.json, show::search);
+    let files = crate::export::hits(&mut crate::export::Source::Online(c), &v, dir, format, kind)?;
+    eprintln!("exported {} hits into {}", files.len(), dir.display());
+    Ok(ExitCode::SUCCESS)
+}
+
 pub fn dictionary(part: Option<Part>, json: bool, s: &SocketArgs) -> anyhow::Result<ExitCode> {
     let v = s.connect(Socket::Query)?.request(req("dictionary", &[("part", part.map(|p| json!(p.name())))]))?;
     show::emit(&v, json, show::dictionary);

@@ -37,7 +37,7 @@ pub fn run_export(
     let store = crate::offline::open_store(db)?;
     let v = search(&store, &q)?;
     crate::show::emit(&v, q.json, crate::show::search);
-    let files = crate::export::hits(&store, &v, dir, format, kind)?;
+    let files = crate::export::hits(&mut crate::export::Source::Offline(store), &v, dir, format, kind)?;
     eprintln!("exported {} hits into {}", files.len(), dir.display());
     Ok(ExitCode::SUCCESS)
 }
