@@ -88,6 +88,8 @@ fn exports_through_the_daemon_are_the_offline_files_byte_for_byte() {
     let arm = m["motions"][0]["id"].as_u64().unwrap();
     assert_eq!(m["motions"][0]["frames"], json!([0, seq]));
     c.ok(json!({"cmd": "name", "motion": arm, "name": "Age Uke"}));
+    // The first marked range named as a whole: five motions sharing it, for a body search.
+    c.ok(json!({"cmd": "name", "take": 1, "from": 0, "to": seq, "name": "Age Uke"}));
 
     let root = tempfile::tempdir().unwrap();
     let (on, off) = (root.path().join("on"), root.path().join("off"));
@@ -116,7 +118,15 @@ fn exports_through_the_daemon_are_the_offline_files_byte_for_byte() {
         let hits = dir.join("hits");
         let mut args = search.to_vec();
         args.extend([with[0], with[1], "--export", hits.to_str().unwrap(), "--export-format", "csv"]);
-        serde_json::from_slice(&ok(buyofu(&args)).stdout).unwrap()
+        let part: Value = serde_json::from_slice(&ok(buyofu(&args)).stdout).unwrap();
+        // A body search's hits are frame ranges of takes.
+        let body = dir.join("body");
+        let args =
+            ["search", "Age Uke", "--part", "body", "--json", with[0], with[1], "--export", body.to_str().unwrap()];
+        let body: Value = serde_json::from_slice(&ok(buyofu(&args)).stdout).unwrap();
+        assert!(!body["hits"].as_array().unwrap().is_empty(), "{body}");
+        assert!(body["hits"][0]["motion"].is_null(), "{body}");
+        part
     };
     let online_hits = run_all(&on, ["--socket-dir", &run]);
     let hit_ids: Vec<u64> =
@@ -181,7 +191,8 @@ fn exports_through_the_daemon_are_the_offline_files_byte_for_byte() {
     assert_eq!(online_hits["hits"], offline_hits["hits"]);
     let (a, b) = (files(&on), files(&off));
     assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
-    assert!(a.len() >= exports.len() + hit_ids.len(), "{:?}", a.keys());
+    assert!(a.len() > exports.len() + hit_ids.len(), "{:?}", a.keys());
+    assert!(a.keys().any(|k| k.starts_with("body/take-1-frames-")), "{:?}", a.keys());
     for (name, bytes) in &a {
         assert!(bytes == &b[name], "{name} differs online and offline");
     }
