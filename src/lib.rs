@@ -11,7 +11,8 @@
 //! - [`tracker`]: the Flock and Liberty protocols: codecs, lexers, start-up dialogues, link budget.
 //! - [`rawlog`]: raw byte logs, written by the monitor and replayed by the simulator.
 //! - [`link`]: the tokio task that runs a device: polling or streaming, watchdog, reconnect.
-//! - [`mocap`]: BVH and ASF/AMC files from other tools, forward kinematics to the sites;
+//! - [`mocap`]: BVH and ASF/AMC files from other tools, forward kinematics to the sites
+//!   (re-exported from the `buyofu-motion` crate, as are [`synthetic`], [`labels`] and [`part`]);
 //!   [`inspect`]: what a file is made of and where its sites go.
 //! - [`synthetic`]: the built-in karate performer of the simulator, tests and benchmarks.
 //! - [`recording`]: a recorded file as raw frames at the pipeline's rate, with its calibration.
@@ -36,6 +37,7 @@
 //! - [`time`]: UTC timestamps.
 //! - [`daemon`]: `buyofud`, takes and the control and query sockets (docs/PROTOCOL.md).
 
+pub use buyofu_motion::{labels, mocap, part, synthetic};
 pub use buyofu_tracker::{frame, rawlog, site, tracker, units};
 
 pub mod daemon;
@@ -47,11 +49,8 @@ pub mod import;
 pub mod ingest;
 pub mod inspect;
 pub mod key;
-pub mod labels;
 pub mod link;
-pub mod mocap;
 pub mod name;
-pub mod part;
 pub mod pattern;
 pub mod pipeline;
 pub mod range;
@@ -61,5 +60,4 @@ pub mod search;
 pub mod segment;
 pub mod standardize;
 pub mod store;
-pub mod synthetic;
 pub mod time;
