@@ -182,7 +182,12 @@ impl Sensors for SimSensors {
             None => self.all.fill(Pose::IDENTITY),
         }
         if self.noise != Noise::NONE {
-            buyofu::synthetic::add_noise(&mut self.all[..self.n], &mut self.rng, self.noise.pos_m, self.noise.rot_rad);
+            buyofu_motion::synthetic::add_noise(
+                &mut self.all[..self.n],
+                &mut self.rng,
+                self.noise.pos_m,
+                self.noise.rot_rad,
+            );
         }
         self.count.fetch_add(1, Ordering::Relaxed);
         self.clock.advance(self.step);

@@ -17,7 +17,7 @@ pub trait Source: Send {
 }
 
 use anyhow::Context;
-use buyofu::mocap::{asf, bvh, ReadOptions, SitePlayer};
+use buyofu_motion::mocap::{asf, bvh, ReadOptions, SitePlayer};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -43,7 +43,7 @@ impl ClipSource {
         ClipSource::from_clip(clip, amc_path)
     }
 
-    fn from_clip(clip: buyofu::mocap::Clip, path: &Path) -> anyhow::Result<ClipSource> {
+    fn from_clip(clip: buyofu_motion::mocap::Clip, path: &Path) -> anyhow::Result<ClipSource> {
         let player =
             SitePlayer::detect(Arc::new(clip)).with_context(|| format!("{}: no sensor sites", path.display()))?;
         Ok(ClipSource { player, buf: [Pose::IDENTITY; 15] })
@@ -95,8 +95,8 @@ impl Source for StillFirst {
     }
 }
 
-use buyofu::mocap::SiteRig;
-use buyofu::synthetic::{write_truth, Actor, Performance, JOINT_COUNT};
+use buyofu_motion::mocap::SiteRig;
+use buyofu_motion::synthetic::{write_truth, Actor, Performance, JOINT_COUNT};
 use glam::Quat;
 use std::path::PathBuf;
 
@@ -164,7 +164,7 @@ impl Synthetic {
         let mut rows_out = Vec::new();
         for (k, (perf, _, _)) in self.acts.iter().enumerate() {
             let path = self.bvh_path(bvh, k);
-            buyofu::mocap::bvh::write_file(&perf.clip(WRITTEN_FPS), &path)
+            buyofu_motion::mocap::bvh::write_file(&perf.clip(WRITTEN_FPS), &path)
                 .with_context(|| format!("writing {}", path.display()))?;
             if let Some(t) = truth {
                 let rel = relative_to(&path, t.parent().unwrap_or(Path::new(".")));
@@ -235,7 +235,7 @@ mod tests {
         let truth = dir.path().join("truth.tsv");
         let mut s = Synthetic::new(2, 3, 2.0).unwrap();
         s.write_outputs(Some(&truth), Some(&bvh)).unwrap();
-        let rows = buyofu::labels::read(&truth).unwrap();
+        let rows = buyofu_motion::labels::read(&truth).unwrap();
         assert!(rows.iter().any(|r| r.file.ends_with("kata-a1.bvh")));
         assert!(rows.iter().all(|r| r.range.is_some() && r.part.is_some() && r.name.contains(" > ")));
         // Actor 1's frame 40 live and from the file agree.
