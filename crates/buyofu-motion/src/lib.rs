@@ -16,11 +16,11 @@
 // The device layer's modules, under the names this crate's code has always used.
 use buyofu_tracker::{frame, site, units};
 
-/// BVH and ASF/AMC files from other tools, read into the tracker frame; forward kinematics to the 15 sites.
-pub mod mocap;
-/// The built-in synthetic karate performer (actors, kata, noise, its ground truth) of the simulator, tests and benchmarks.
-pub mod synthetic;
-/// The five body parts of the method (head, arms, trunk, legs) and their representative sites.
-pub mod part;
 /// Label files: which recording holds which named basic motion.
 pub mod labels;
+/// BVH and ASF/AMC files from other tools, read into the tracker frame; forward kinematics to the 15 sites.
+pub mod mocap;
+/// The five body parts of the method (head, arms, trunk, legs) and their representative sites.
+pub mod part;
+/// The built-in synthetic karate performer (actors, kata, noise, its ground truth) of the simulator, tests and benchmarks.
+pub mod synthetic;
