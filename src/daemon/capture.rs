@@ -514,3 +514,151 @@ pub fn uncalibrated_warning(actor: &str) -> String {
          {{\"cmd\":\"calibrate\",\"actor\":\"{actor}\"}} succeeds"
     )
 }
+
+#[cfg(test)]
+mod tests {
+    //! The take job of the pipeline thread, driven as the link and the control socket drive
+    //! it: frames through the link's channel, commands through the handle, a real store.
+    use super::*;
+    use crate::link::LinkEvent;
+    use crate::recording::from_clip;
+    use crate::store::TakeState;
+    use crate::synthetic::{Actor, Performance};
+    use std::path::Path;
+
+    struct Rig {
+        _dir: tempfile::TempDir,
+        store: Store,
+        handle: CaptureHandle,
+        frames: Sender<LinkEvent>,
+        events: broadcast::Receiver<Event>,
+        thread: Option<std::thread::JoinHandle<()>>,
+    }
+
+    fn rig() -> Rig {
+        let dir = tempfile::tempdir().unwrap();
+        let mut config = Config::default();
+        config.daemon.db = dir.path().join("db");
+        let store = Store::open(&config.daemon.db).unwrap();
+        let catalog = Arc::new(super::super::catalog::Catalog::open(&store, 0.5).unwrap());
+        let (events, rx) = broadcast::channel(4096);
+        let setup = CaptureSetup {
+            pipeline: Arc::new(RwLock::new(config.pipeline())),
+            config,
+            store: store.clone(),
+            model: StandardModel::default(),
+            sites: SiteMap::default(),
+            events,
+            link: Arc::new(LinkStats::default()),
+            catalog,
+        };
+        let (tx, frames) = crossbeam_channel::bounded(1024);
+        let (handle, thread) = spawn(setup, frames).unwrap();
+        Rig { _dir: dir, store, handle, frames: tx, events: rx, thread: Some(thread) }
+    }
+
+    impl Rig {
+        /// A command once every frame sent so far has been taken (the thread handles one
+        /// thing at a time, so the frame in hand is done before the command).
+        fn call(&self, op: Op) -> Answer {
+            self.settle();
+            self.handle.call(op, CaptureHandle::TIMEOUT)
+        }
+
+        fn settle(&self) {
+            while !self.frames.is_empty() {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+    }
+
+    impl Drop for Rig {
+        fn drop(&mut self) {
+            let _ = self.call(Op::Shutdown);
+            if let Some(t) = self.thread.take() {
+                let _ = t.join();
+            }
+        }
+    }
+
+    fn kata_frames() -> Vec<Frame> {
+        let perf = Performance::kata(&Actor::preset(1), 1, 1.0);
+        from_clip(perf.clip(100.0), Path::new("kata.bvh"), 30.0).unwrap().frames
+    }
+
+    #[test]
+    fn an_uncalibrated_take_stores_raw_frames_and_refuses_marks() {
+        let r = rig();
+        let Ok(Done::TakeStarted(t)) = r.call(Op::TakeStart { actor: "ann".into(), label: None, uid: Some(5) }) else {
+            panic!("take.start")
+        };
+        assert!(!t.calibrated && !t.connected);
+        let e = r.call(Op::TakeStart { actor: "bob".into(), label: None, uid: None }).unwrap_err();
+        assert_eq!(e.code, Code::TakeOpen);
+        for f in kata_frames().iter().take(60) {
+            r.frames.send(LinkEvent::Frame(*f)).unwrap();
+        }
+        let e = r.call(Op::Mark { part: None }).unwrap_err();
+        assert_eq!(e.code, Code::NotCalibrated, "{e}");
+        let e = r.call(Op::BeginRekey).unwrap_err();
+        assert_eq!(e.code, Code::TakeOpen, "no re-keying with a take open");
+        let Ok(Done::TakeStopped(Some(s))) = r.call(Op::TakeStop) else { panic!("take.stop") };
+        assert_eq!((s.take, s.state, s.frames, s.motions), (t.take, TakeState::Closed, 60, 0));
+        assert_eq!(r.store.take(t.take).unwrap().unwrap().frames, 60, "every frame stored raw");
+        assert!(matches!(r.call(Op::TakeStop), Err(e) if e.code == Code::NoOpenTake));
+    }
+
+    #[test]
+    fn a_calibrated_take_cuts_publishes_and_names_pending_ranges() {
+        let mut r = rig();
+        let frames = kata_frames();
+        // Calibrate from the performer's first, standing frame held still.
+        let (reply_tx, reply_rx) = crossbeam_channel::bounded(1);
+        r.handle.tx.send(Cmd { op: Op::Calibrate { actor: "ann".into(), uid: None }, reply: reply_tx }).unwrap();
+        // Still frames until the calibration answers (the command and the frames race).
+        let mut still = 0u64;
+        let answer = loop {
+            if let Ok(a) = reply_rx.try_recv() {
+                break a;
+            }
+            assert!(still < 3000, "no calibration after {still} still frames");
+            r.frames.send(LinkEvent::Frame(frames[0])).unwrap();
+            still += 1;
+            r.settle();
+        };
+        let Ok(Done::Calibrated(c)) = answer else { panic!("calibrate: {answer:?}") };
+        assert_eq!(c.actor, "ann");
+        let Ok(Done::TakeStarted(t)) = r.call(Op::TakeStart { actor: "ann".into(), label: None, uid: None }) else {
+            panic!("take.start")
+        };
+        assert!(t.calibrated);
+        let pending =
+            r.call(Op::NameRange { take: t.take, part: None, from: 30, to: 90, name: "A > B".into(), uid: Some(9) });
+        assert!(matches!(pending, Ok(Done::NamePending { from: 30, to: 90, .. })), "{pending:?}");
+        for f in &frames {
+            r.frames.send(LinkEvent::Frame(*f)).unwrap();
+        }
+        let Ok(Done::Marked { motions, .. }) = r.call(Op::Mark { part: None }) else { panic!("mark") };
+        assert!(!motions.is_empty(), "a mark ends every part's motion");
+        let Ok(Done::TakeStopped(Some(s))) = r.call(Op::TakeStop) else { panic!("take.stop") };
+        let stored = r.store.motions_of_take(t.take).unwrap();
+        assert_eq!(stored.len() as u64, s.motions);
+        let named: Vec<_> = stored.iter().filter(|m| m.name.is_some()).collect();
+        assert_eq!(named.len(), 5, "the named range, one motion per part");
+        assert!(named.iter().all(|m| (m.start, m.end, m.named_by) == (30, 90, Some(9))));
+        // Every stored motion was published once, to watchers as to the catalog.
+        let mut published = 0;
+        while let Ok(ev) = r.events.try_recv() {
+            if let Event::Motion(m) = ev {
+                assert_eq!(m.take, t.take);
+                published += 1;
+            }
+        }
+        assert_eq!(published, stored.len());
+        // Status is typed: the take is gone, the calibration kept.
+        let Ok(Done::Status(st)) = r.call(Op::Status) else { panic!("status") };
+        assert!(st.take.is_none());
+        assert_eq!(st.actors.len(), 1);
+        assert_eq!(st.frames_seen, still + frames.len() as u64);
+    }
+}
