@@ -13,40 +13,11 @@ mod flock {
     use buyofu::link::port::Port;
     use buyofu::tracker::flock::Hemisphere;
     use buyofu::tracker::flock::{AddressingMode, FlockLexer, Format, ReportRate};
-    use buyofu::units::{quat_from_euler_deg, INCH};
+    use buyofu::units::INCH;
     use buyofu_sim::flock::{transmitter_position, FlockDevice, FlockDeviceConfig, SOFTWARE_REVISION};
     use glam::{Quat, Vec3};
 
-    /// Fixed poses; counts the measurements taken.
-    struct Fixed {
-        poses: Vec<Pose>,
-        measurements: usize,
-    }
-
-    impl Sensors for Fixed {
-        fn time_us(&self) -> u64 {
-            self.measurements as u64 * 10_000
-        }
-        fn poses(&mut self) -> &[Pose] {
-            self.measurements += 1;
-            &self.poses
-        }
-    }
-
-    /// Distinct poses in front of a forward transmitter, within 36 inches of it.
-    fn fixed(n: usize) -> Fixed {
-        let poses = (0..n)
-            .map(|i| {
-                let k = i as f32;
-                Pose {
-                    pos: transmitter_position(Hemisphere::Forward)
-                        + Vec3::new(0.2 + 0.03 * k, 0.3 - 0.04 * k, 0.03 * k - 0.2),
-                    rot: quat_from_euler_deg(20.0 * k - 150.0, 5.0 * k - 35.0, 170.0 - 11.0 * k),
-                }
-            })
-            .collect();
-        Fixed { poses, measurements: 0 }
-    }
+    use buyofu_sim::testkit::{fixed, Fixed};
 
     fn rotation_angle(a: Quat, b: Quat) -> f32 {
         let d = a.conjugate() * b;

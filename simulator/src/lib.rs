@@ -18,3 +18,4 @@ pub mod liberty;
 pub mod pty;
 pub mod sim;
 pub mod source;
+pub mod testkit;
