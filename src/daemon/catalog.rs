@@ -21,10 +21,14 @@
 //! **Teachers.** The named motions `knn` votes with ([`Teachers`]), read from the store on
 //! the first `knn` search and kept until a name, a named motion, a discard, a purge or a
 //! re-keying changes them (the same events that touch the dictionary), so that a `knn`
-//! search does not read every motion of the database each time.
+//! search does not read every motion of the database each time. The range search's teachers
+//! (those ranges' body keys, computed from their stored frames: [`store_exemplars`]) are
+//! cached beside them and forgotten with them.
 
 use crate::dictionary::{Dictionary, DictionaryError};
 use crate::part::Part;
+use crate::range::RangeError;
+use crate::search::ranges::{store_exemplars, Exemplar, StoredKeyer};
 use crate::search::{Index, SearchError, Span, Teachers};
 use crate::store::{MotionId, MotionRecord, Store, TakeId, TakeState};
 use std::collections::HashSet;
@@ -69,6 +73,8 @@ pub struct Catalog {
     dict_stale: AtomicBool,
     /// The teacher motions of `knn`, while no name has changed since they were read.
     teachers: Mutex<Option<Arc<Teachers>>>,
+    /// The range search's teachers (body keys of the named ranges), forgotten with `teachers`.
+    exemplars: Mutex<Option<Arc<Vec<Exemplar>>>>,
     threshold: f64,
 }
 
@@ -78,6 +84,8 @@ pub enum CatalogError {
     Index(#[from] SearchError),
     #[error("motion-word dictionary: {0}")]
     Dictionary(#[from] DictionaryError),
+    #[error("range search teachers: {0}")]
+    Range(#[from] RangeError),
 }
 
 fn read<T>(l: &RwLock<T>) -> RwLockReadGuard<'_, T> {
@@ -126,6 +134,7 @@ impl Catalog {
             dict: RwLock::new(dict),
             dict_stale: AtomicBool::new(false),
             teachers: Mutex::new(None),
+            exemplars: Mutex::new(None),
             threshold,
         })
     }
@@ -137,6 +146,25 @@ impl Catalog {
     /// The teacher motions may have changed: read them again on the next `knn` search.
     fn forget_teachers(&self) {
         *self.teachers_slot() = None;
+        *self.exemplars_slot() = None;
+    }
+
+    fn exemplars_slot(&self) -> std::sync::MutexGuard<'_, Option<Arc<Vec<Exemplar>>>> {
+        self.exemplars.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The range search's teachers: the body teachers' ranges keyed whole with `k` (the
+    /// daemon's keying, which changes only with re-keying, when they are forgotten too).
+    pub fn exemplars(&self, store: &Store, k: StoredKeyer<'_>) -> Result<Arc<Vec<Exemplar>>, CatalogError> {
+        if let Some(e) = self.exemplars_slot().as_ref() {
+            return Ok(Arc::clone(e));
+        }
+        let t = Instant::now();
+        let teachers = self.teachers(store)?;
+        let e = Arc::new(store_exemplars(store, &teachers, k)?);
+        *self.exemplars_slot() = Some(Arc::clone(&e));
+        tracing::debug!("range search: {} teacher ranges keyed in {:.3} s", e.len(), t.elapsed().as_secs_f64());
+        Ok(e)
     }
 
     /// The named motions of the takes not discarded, as `knn`'s teachers.

@@ -254,6 +254,20 @@ pub fn body_hit(h: &crate::search::BodyHit, names: &[Option<String>]) -> Value {
     })
 }
 
+/// One hit of a `ranges` search: the take, the frames `[start, end)`, the teacher name it is
+/// nearest to, its distance (mean level difference), the cut intervals it spans and the
+/// stored motions (all parts) overlapping it.
+pub fn range_hit(h: &crate::search::ranges::TakeHit) -> Value {
+    json!({
+        "take": h.take.0,
+        "frames": [h.hit.start, h.hit.end],
+        "name": h.hit.name,
+        "distance": distance(h.hit.distance),
+        "spans": h.hit.spans,
+        "motions": h.motions.iter().map(|m| m.0).collect::<Vec<_>>(),
+    })
+}
+
 /// The dictionary's entries of `parts`, in part order then entry order: `{part, words, count,
 /// formed, partial}` (`formed`: the teacher motions whose postures form the entry; `partial`:
 /// the mean level where the variance is under the threshold, `-` elsewhere). The daemon's

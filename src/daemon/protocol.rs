@@ -196,6 +196,7 @@ impl From<CatalogError> for ProtoError {
         match e {
             CatalogError::Dictionary(e) => e.into(),
             CatalogError::Index(e) => ProtoError::internal(e),
+            CatalogError::Range(e) => e.into(),
         }
     }
 }

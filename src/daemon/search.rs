@@ -13,6 +13,11 @@
 //!   key given (`search.key`) or taken from a motion (`search.like`) competes with the
 //!   teacher names under a name of its own that no teacher name can have.
 //! - `limit` (1–1000, default 100) bounds the hits; `truncated` says when more matched.
+//! - `mode` `ranges` (`search` only, body only): the range search of
+//!   [`crate::search::ranges`] over the stored takes (or one, `take`), windows between the
+//!   takes' stored boundaries and a grid keyed whole from the stored frames and named after
+//!   the nearest teacher range; the hits of the name searched. At most [`MAX_RANGE_FRAMES`]
+//!   frames are searched a request.
 
 use super::json;
 use super::protocol::{CmdResult, Code, ProtoError, Reply};
@@ -25,8 +30,10 @@ use crate::generate::{self, GenerateError, UnknownWord, SUGGESTIONS};
 use crate::name::Name;
 use crate::part::Part;
 use crate::pattern::Pattern;
+use crate::search::ranges::{self, BodyKeyer, Exemplar, RangeSearch, StoredKeyer, TakeHit, Windows};
 use crate::search::{BodyHit, Hit, Index, Mode, SearchError, Teachers};
-use crate::store::{MotionId, Store, StoreError};
+use crate::standardize::StandardModel;
+use crate::store::{MotionId, Store, StoreError, TakeId, TakeState};
 use serde_json::{Map, Value};
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -61,6 +68,16 @@ pub struct Source<'a> {
     pub index: &'a Index,
     pub dict: &'a Dictionary,
     pub teachers: &'a dyn Fn() -> Result<Arc<Teachers>, ProtoError>,
+    /// How the range search keys stored frames, and its teachers keyed so (asked for only
+    /// by a `ranges` search).
+    pub keying: StoredKeyer<'a>,
+    pub exemplars: &'a dyn Fn() -> Result<Arc<Vec<Exemplar>>, ProtoError>,
+}
+
+/// The range search's keyer: the index's key parameters (the store's), the configured
+/// sites and position ranges.
+pub fn body_keyer(index: &Index, cfg: &crate::pipeline::PipelineConfig, model: &StandardModel) -> BodyKeyer {
+    BodyKeyer { params: index.params(), sites: cfg.sites.clone(), ranges: cfg.ranges_or_default(model) }
 }
 
 /// Runs `f` on the daemon's catalog: the index and dictionary read-locked for the search.
@@ -69,27 +86,41 @@ fn with_source(c: &Call<'_>, f: impl FnOnce(&Source<'_>) -> CmdResult) -> CmdRes
     let live = c.ctx.catalog.index();
     let dict = c.ctx.catalog.dictionary(store).map_err(ProtoError::from)?;
     let teachers = || c.ctx.catalog.teachers(store).map_err(ProtoError::from);
-    f(&Source { store, index: &live.index, dict: &dict, teachers: &teachers })
+    let cfg = c.ctx.pipeline();
+    let keyer = body_keyer(&live.index, &cfg, &c.ctx.model);
+    let keying = StoredKeyer { keyer: &keyer, upper: cfg.upper_frame, model: &c.ctx.model };
+    let exemplars = || c.ctx.catalog.exemplars(store, keying).map_err(ProtoError::from);
+    f(&Source { store, index: &live.index, dict: &dict, teachers: &teachers, keying, exemplars: &exemplars })
 }
 
 fn common(c: &Call<'_>) -> Result<Common, ProtoError> {
     let r = c.req;
-    let target = match r.opt_str("part")? {
+    let target = target_of(c)?;
+    let mode = match r.opt_str("mode")? {
+        None | Some("nearest") => c.ctx.config.search.nearest(),
+        Some(s) => s.parse::<Mode>().map_err(|e| ProtoError::bad_argument(format!("{}: \"mode\": {e}", r.cmd)))?,
+    };
+    Ok(Common { target, mode, limit: limit_of(c)? })
+}
+
+fn limit_of(c: &Call<'_>) -> Result<usize, ProtoError> {
+    let r = c.req;
+    let limit = r.opt_u64("limit")?.unwrap_or(DEFAULT_LIMIT);
+    if !(1..=MAX_LIMIT).contains(&limit) {
+        return Err(ProtoError::bad_argument(format!("{}: \"limit\" is {limit}; it must be 1 to {MAX_LIMIT}", r.cmd)));
+    }
+    Ok(limit as usize)
+}
+
+fn target_of(c: &Call<'_>) -> Result<Option<Target>, ProtoError> {
+    let r = c.req;
+    Ok(match r.opt_str("part")? {
         None => None,
         Some("body") => Some(Target::Body),
         Some(s) => Some(Target::Part(s.parse().map_err(|e| {
             ProtoError::bad_argument(format!("{}: \"part\": {e}, or \"body\" (the ranges all parts share)", r.cmd))
         })?)),
-    };
-    let mode = match r.opt_str("mode")? {
-        None | Some("nearest") => c.ctx.config.search.nearest(),
-        Some(s) => s.parse::<Mode>().map_err(|e| ProtoError::bad_argument(format!("{}: \"mode\": {e}", r.cmd)))?,
-    };
-    let limit = r.opt_u64("limit")?.unwrap_or(DEFAULT_LIMIT);
-    if !(1..=MAX_LIMIT).contains(&limit) {
-        return Err(ProtoError::bad_argument(format!("{}: \"limit\" is {limit}; it must be 1 to {MAX_LIMIT}", r.cmd)));
-    }
-    Ok(Common { target, mode, limit: limit as usize })
+    })
 }
 
 fn search_error(cmd: &str, e: SearchError) -> ProtoError {
@@ -302,8 +333,18 @@ fn body_reply(
 /// `search {name, part?, mode?, limit?}`: the motions (or shared ranges) matching the key
 /// generated from a name.
 pub fn search(c: &Call<'_>) -> CmdResult {
-    c.req.allow(&["name", "part", "mode", "limit"])?;
+    c.req.allow(&["name", "part", "mode", "limit", "take"])?;
     let text = c.req.str("name")?;
+    let take = c.req.opt_u64("take")?.map(TakeId);
+    if let Some(reject) = ranges_mode(c.req.opt_str("mode")?).map_err(ProtoError::bad_argument)? {
+        let (target, limit) = (target_of(c)?, limit_of(c)?);
+        return with_source(c, |src| by_ranges(src, text, target.unwrap_or(Target::Body), take, reject, limit));
+    }
+    if take.is_some() {
+        return Err(ProtoError::bad_argument(
+            "search: \"take\" is for mode ranges (the other modes search every take)",
+        ));
+    }
     let Common { target, mode, limit } = common(c)?;
     with_source(c, |src| by_name(src, text, target.unwrap_or(Target::Body), mode, limit))
 }
@@ -356,6 +397,102 @@ pub fn by_name(src: &Source<'_>, text: &str, target: Target, mode: Mode, limit: 
             body_reply(src.store, head(Some(canon), None), mode, &query, &hits, limit)
         }
     }
+}
+
+/// At most this many frames (an hour at 30 fps) are searched by one `ranges` search;
+/// takes past it are left out, and listed in the reply's `skipped`.
+pub const MAX_RANGE_FRAMES: u64 = 108_000;
+
+/// `ranges` → no reject distance, `ranges:R` → R; None: another mode.
+pub fn ranges_mode(text: Option<&str>) -> Result<Option<f32>, String> {
+    match text.map(|t| t.split_once(':').unwrap_or((t, ""))) {
+        Some(("ranges", "")) => Ok(Some(f32::INFINITY)),
+        Some(("ranges", r)) => match r.parse::<f32>() {
+            Ok(r) if r >= 0.0 => Ok(Some(r)),
+            _ => Err(format!("search: \"mode\": ranges:R needs R, a distance in levels, ≥ 0 (got '{r}')")),
+        },
+        _ => Ok(None),
+    }
+}
+
+fn ranges_mode_text(reject: f32) -> String {
+    if reject.is_infinite() {
+        "ranges".into()
+    } else {
+        format!("ranges:{reject}")
+    }
+}
+
+/// A range search by name (`search` with mode `ranges`), on any [`Source`]: the ranges of
+/// the takes not discarded (or of `take`) that the range search names `text`, best first.
+pub fn by_ranges(
+    src: &Source<'_>,
+    text: &str,
+    target: Target,
+    take: Option<TakeId>,
+    reject: f32,
+    limit: usize,
+) -> CmdResult {
+    if let Target::Part(p) = target {
+        return Err(ProtoError::bad_argument(format!(
+            "search: mode ranges keys every part over the same frames: search \"part\":\"body\", not {p}"
+        )));
+    }
+    let store = src.store;
+    let takes = match take {
+        Some(id) => {
+            let t =
+                store.take(id).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoTake(id)))?;
+            if t.state == TakeState::Discarded {
+                return Err(ProtoError::new(
+                    Code::BadState,
+                    format!("search: take {id} is discarded: hidden from search"),
+                ));
+            }
+            let frames = store.frame_count(id).map_err(ProtoError::from)?;
+            if frames > MAX_RANGE_FRAMES {
+                return Err(ProtoError::new(
+                    Code::TooLarge,
+                    format!("search: take {id} has {frames} frames; mode ranges searches at most {MAX_RANGE_FRAMES}"),
+                ));
+            }
+            vec![t]
+        }
+        None => {
+            store.takes().map_err(ProtoError::from)?.into_iter().filter(|t| t.state != TakeState::Discarded).collect()
+        }
+    };
+    let canon = Name::canonical(text);
+    let exemplars = (src.exemplars)()?;
+    if !exemplars.iter().any(|e| e.name == canon) {
+        return Err(not_taught(&canon, "range of all five parts"));
+    }
+    let w = Windows::default();
+    let search = w.apply(RangeSearch::new(exemplars.to_vec(), src.keying.keyer));
+    let (mut hits, mut searched, mut skipped, mut frames): (Vec<TakeHit>, Vec<u64>, Vec<u64>, u64) = Default::default();
+    for t in &takes {
+        let n = store.frame_count(t.id).map_err(ProtoError::from)?;
+        if frames + n > MAX_RANGE_FRAMES || t.calibration.is_none() {
+            skipped.push(t.id.0);
+            continue;
+        }
+        let (found, len) = ranges::search_take(store, t, &search, src.keying, w.grid).map_err(ProtoError::from)?;
+        frames += len;
+        searched.push(t.id.0);
+        hits.extend(found.into_iter().filter(|h| h.hit.name == canon && h.hit.distance <= reject));
+    }
+    hits.sort_by(|a, b| {
+        a.hit.distance.total_cmp(&b.hit.distance).then((a.take, a.hit.start).cmp(&(b.take, b.hit.start)))
+    });
+    let out: Vec<Value> = hits.iter().take(limit).map(json::range_hit).collect();
+    Ok(Reply::new(
+        "SEARCH",
+        fields! {
+            "name" => canon, "part" => "body", "mode" => ranges_mode_text(reject), "take" => take.map(|t| t.0),
+            "hits" => out, "truncated" => hits.len() > limit, "takes" => searched, "frames" => frames,
+            "skipped" => skipped,
+        },
+    ))
 }
 
 /// `search.key {key, part, mode?, limit?}`: one part's motions matching a key given as

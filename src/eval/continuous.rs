@@ -17,8 +17,9 @@ use crate::part::Part;
 use crate::pipeline::PipelineConfig;
 use crate::range::Standardized;
 use crate::recording::{self, RecordingError};
-use crate::search::ranges::{BodyKeyer, Exemplar, RangeHit, RangeSearch};
-use crate::segment::{eval::cluster, DetectorConfig};
+use crate::search::ranges::{self, BodyKeyer, Exemplar, RangeHit, RangeSearch};
+pub use crate::search::ranges::{Windows, CLUSTER_TOL};
+use crate::segment::DetectorConfig;
 use crate::site::SiteMap;
 use crate::standardize::StandardModel;
 use serde::Serialize;
@@ -27,9 +28,6 @@ use std::path::{Path, PathBuf};
 
 /// The pipeline's rate, at which every take is cut and scored.
 pub const FPS: f32 = 30.0;
-
-/// Boundaries of different parts this close (frames) are one cut point.
-pub const CLUSTER_TOL: u64 = 3;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ContinuousError {
@@ -137,21 +135,13 @@ pub fn join(
 }
 
 /// The cut points of a take: every part's detected boundaries together, and every `grid`
-/// frames (0: none) where the detector may have missed one, clustered, with the take's
-/// first and last frame.
+/// frames (0: none) where the detector may have missed one ([`ranges::cut_points`]).
 pub fn cut_points(frames: &Standardized, detector: &DetectorConfig, grid: u64) -> Vec<u64> {
     let mut all = Vec::new();
-    if let Some(steps) = (frames.len() as u64).checked_div(grid) {
-        all.extend((1..steps).map(|k| k * grid));
-    }
     for p in Part::ALL {
         all.extend(crate::segment::detect(detector, FPS, p.default_sites(), frames.as_slice()));
     }
-    let mut cuts = vec![0];
-    cuts.extend(cluster(all, CLUSTER_TOL).into_iter().filter(|&c| c > 0 && c < frames.len() as u64));
-    cuts.push(frames.len() as u64);
-    cuts.dedup();
-    cuts
+    ranges::cut_points(all, frames.len() as u64, grid)
 }
 
 /// Intersection over union of two ranges.
@@ -272,30 +262,6 @@ pub enum Reject {
     /// Chosen on the teacher files alone: every ordered pair of them, one the teachers, the
     /// other joined and searched; the distance with the best mean (recall + precision) / 2.
     Teachers,
-}
-
-/// Which windows are searched.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Windows {
-    /// Extra cut points every this many frames (0: detected boundaries only).
-    pub grid: u64,
-    /// A window spans at most this many cut intervals.
-    pub max_cuts: usize,
-}
-
-impl Default for Windows {
-    /// A cut point at least every 5 frames (1/6 s), windows of up to 12 intervals (2 s at
-    /// the grid alone): chosen after seeing the Shorin-ryu continuous figures (README).
-    fn default() -> Self {
-        Windows { grid: 5, max_cuts: 12 }
-    }
-}
-
-impl Windows {
-    fn apply(self, mut s: RangeSearch) -> RangeSearch {
-        s.max_cuts = self.max_cuts;
-        s
-    }
 }
 
 /// Runs the evaluation: `progress` hears each take as it is searched.

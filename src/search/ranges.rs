@@ -19,8 +19,53 @@
 use crate::key::{KeyParams, Ranges};
 use crate::part::Part;
 use crate::pipeline::PartSites;
-use crate::range::Standardized;
+use crate::range::{RangeError, Standardized};
 use crate::search::distance::level_distance;
+use crate::search::Teachers;
+use crate::standardize::{StandardModel, UpperFrame};
+use crate::store::{MotionId, Store, TakeId, TakeRecord};
+
+/// Boundaries of different parts this close (frames) are one cut point.
+pub const CLUSTER_TOL: u64 = 3;
+
+/// Which windows are searched.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Windows {
+    /// Extra cut points every this many frames (0: boundaries only).
+    pub grid: u64,
+    /// A window spans at most this many cut intervals.
+    pub max_cuts: usize,
+}
+
+impl Default for Windows {
+    /// A cut point at least every 5 frames (1/6 s), windows of up to 12 intervals (2 s at
+    /// the grid alone): chosen after seeing the Shorin-ryu continuous figures (README).
+    fn default() -> Self {
+        Windows { grid: 5, max_cuts: 12 }
+    }
+}
+
+impl Windows {
+    /// `s` with these windows' span.
+    pub fn apply(self, mut s: RangeSearch) -> RangeSearch {
+        s.max_cuts = self.max_cuts;
+        s
+    }
+}
+
+/// The cut points of a take of `len` frames: the `boundaries` of all parts together (in
+/// any order), and every `grid` frames (0: none) where a boundary may be missing,
+/// clustered within [`CLUSTER_TOL`], with the take's first frame (0) and its end.
+pub fn cut_points(mut boundaries: Vec<u64>, len: u64, grid: u64) -> Vec<u64> {
+    if let Some(steps) = len.checked_div(grid) {
+        boundaries.extend((1..steps).map(|k| k * grid));
+    }
+    let mut cuts = vec![0];
+    cuts.extend(crate::segment::eval::cluster(boundaries, CLUSTER_TOL).into_iter().filter(|&c| c > 0 && c < len));
+    cuts.push(len);
+    cuts.dedup();
+    cuts
+}
 
 /// A teacher motion: its name, its body key (parts in [`Part::ALL`] order) and length.
 #[derive(Clone, Debug, PartialEq)]
@@ -158,6 +203,75 @@ impl RangeSearch {
     }
 }
 
+/// How a stored take's frames become body keys: the keyer and the standardization.
+#[derive(Clone, Copy, Debug)]
+pub struct StoredKeyer<'a> {
+    pub keyer: &'a BodyKeyer,
+    pub upper: UpperFrame,
+    pub model: &'a StandardModel,
+}
+
+/// The teachers of a store's range search: every range whose five parts' motions carry one
+/// name (the body teachers of `knn`, [`Teachers::bodies`]), keyed whole from its stored
+/// frames (standardized with its take's calibration). A range that cannot be read or keyed
+/// (frames missing, no calibration) teaches nothing; a failing store is an error.
+pub fn store_exemplars(store: &Store, teachers: &Teachers, k: StoredKeyer<'_>) -> Result<Vec<Exemplar>, RangeError> {
+    let mut takes = std::collections::BTreeMap::new();
+    let mut out = Vec::new();
+    for (name, take, a, b) in teachers.body_spans() {
+        if !takes.contains_key(&take) {
+            takes.insert(take, store.take(take)?);
+        }
+        let Some(rec) = &takes[&take] else { continue };
+        let std = match Standardized::range(store, rec, a, b, k.upper, k.model) {
+            Ok(s) => s,
+            Err(RangeError::Store(e)) => return Err(e.into()),
+            Err(_) => continue,
+        };
+        if let Some(levels) = k.keyer.key(&std, a, b) {
+            out.push(Exemplar { name: name.to_string(), levels, frames: b - a });
+        }
+    }
+    Ok(out)
+}
+
+/// A hit in a stored take: the range, and the stored motions (all parts) overlapping it, in
+/// id order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TakeHit {
+    pub take: TakeId,
+    pub hit: RangeHit,
+    pub motions: Vec<MotionId>,
+}
+
+/// The range search over one stored take: its cut points are its stored motions'
+/// boundaries (all parts) and every `grid` frames ([`cut_points`]); its windows are keyed
+/// from its stored frames. Returns the hits and the frames searched.
+pub fn search_take(
+    store: &Store,
+    take: &TakeRecord,
+    search: &RangeSearch,
+    k: StoredKeyer<'_>,
+    grid: u64,
+) -> Result<(Vec<TakeHit>, u64), RangeError> {
+    let motions = store.motions_of_take(take.id)?;
+    let std = Standardized::whole(store, take, k.upper, k.model)?;
+    let len = std.frames().last().map_or(0, |(seq, _)| seq + 1);
+    let bounds = motions.iter().flat_map(|m| [m.start, m.end]).collect();
+    let cuts = cut_points(bounds, len, grid);
+    let hits = search.search(&cuts, |a, b| k.keyer.key(&std, a, b));
+    let out = hits
+        .into_iter()
+        .map(|hit| {
+            let mut ids: Vec<MotionId> =
+                motions.iter().filter(|m| m.start < hit.end && m.end > hit.start).map(|m| m.id).collect();
+            ids.sort();
+            TakeHit { take: take.id, hit, motions: ids }
+        })
+        .collect();
+    Ok((out, len))
+}
+
 /// Overlap of two ranges as a fraction of the shorter one.
 fn overlap(a: &RangeHit, b: &RangeHit) -> f32 {
     let inter = a.end.min(b.end).saturating_sub(a.start.max(b.start));
@@ -171,6 +285,14 @@ mod tests {
 
     fn hit(a: u64, b: u64) -> RangeHit {
         RangeHit { start: a, end: b, name: String::new(), distance: 0.0, spans: 1 }
+    }
+
+    #[test]
+    fn cut_points_join_boundaries_and_the_grid() {
+        // Boundaries of two parts 2 frames apart are one cut; the grid fills the rest.
+        assert_eq!(cut_points(vec![31, 12, 10], 40, 0), [0, 10, 31, 40]);
+        assert_eq!(cut_points(vec![22], 40, 10), [0, 10, 20, 30, 40]);
+        assert_eq!(cut_points(Vec::new(), 0, 5), [0]);
     }
 
     #[test]

@@ -5,7 +5,7 @@
 use crate::name::Name;
 use crate::part::Part;
 use crate::pattern::Pattern;
-use crate::store::{MotionRecord, Store, StoreError};
+use crate::store::{MotionRecord, Store, StoreError, TakeId};
 use std::borrow::Borrow;
 use std::collections::BTreeMap;
 
@@ -14,6 +14,8 @@ use std::collections::BTreeMap;
 pub struct Teachers {
     parts: [Vec<(String, Pattern)>; 5],
     bodies: Vec<(String, Vec<(Part, Pattern)>)>,
+    /// Where each body teacher lies: (take, start, end), parallel to `bodies`.
+    body_spans: Vec<(TakeId, u64, u64)>,
 }
 
 /// Per part, the motion standing for a range: (id, canonical name, key).
@@ -36,11 +38,13 @@ impl Teachers {
                 *slot = Some((m.id.0, name, pattern));
             }
         }
-        for slots in by_range.into_values() {
+        for (span, slots) in by_range {
+            let span = (TakeId(span.0), span.1, span.2);
             let Some(first) = slots[0].as_ref().map(|(_, n, _)| n.clone()) else { continue };
             if slots.iter().all(|s| s.as_ref().is_some_and(|(_, n, _)| *n == first)) {
                 let pats = Part::ALL.iter().zip(slots).map(|(&p, s)| (p, s.expect("checked").2)).collect();
                 t.bodies.push((first, pats));
+                t.body_spans.push(span);
             }
         }
         t
@@ -66,6 +70,12 @@ impl Teachers {
     /// The body's teachers: (canonical name, the five parts' keys).
     pub fn bodies(&self) -> &[(String, Vec<(Part, Pattern)>)] {
         &self.bodies
+    }
+
+    /// The body's teachers with where they lie: (canonical name, take, start, end), the
+    /// range's frames `[start, end)`.
+    pub fn body_spans(&self) -> impl Iterator<Item = (&str, TakeId, u64, u64)> + '_ {
+        self.bodies.iter().zip(&self.body_spans).map(|((n, _), &(t, a, b))| (n.as_str(), t, a, b))
     }
 
     /// Whether `name` (canonical) has a teacher motion of `part`.
@@ -106,5 +116,6 @@ mod tests {
         assert_eq!(t.bodies().len(), 1);
         assert_eq!(t.bodies()[0].0, "age uke");
         assert!(t.teaches_body("age uke") && !t.teaches_body("empi"));
+        assert_eq!(t.body_spans().collect::<Vec<_>>(), [("age uke", TakeId(1), 0, 10)]);
     }
 }

@@ -482,6 +482,7 @@ fn offline_search(store: &buyofu::store::Store, name: &str, part: Part, mode: &s
         name: Some(name.into()),
         like: None,
         key: None,
+        take: None,
         part: Some(part.name().into()),
         mode: Some(mode.into()),
         limit: Some(usize::MAX),

@@ -109,9 +109,13 @@ struct SearchArgs {
     /// A part (head, right_arm, left_arm, trunk, legs) or body.
     #[arg(long)]
     part: Option<String>,
-    /// exact, within:K, ranked:K, nearest[:R] (the default) or knn[:K].
+    /// exact, within:K, ranked:K, nearest[:R] (the default), knn[:K], or ranges[:R] (time
+    /// ranges of the stored takes, body only).
     #[arg(long)]
     mode: Option<String>,
+    /// With --mode ranges: search this take only.
+    #[arg(long, value_name = "ID")]
+    take: Option<u64>,
     /// Search by example: the motions nearest to this motion's key.
     #[arg(long, value_name = "ID", conflicts_with_all = ["name", "key"])]
     like: Option<u64>,
@@ -160,6 +164,7 @@ fn run(command: Command, s: &SocketArgs) -> anyhow::Result<ExitCode> {
                 name: a.name,
                 like: a.like,
                 key: a.key,
+                take: a.take,
                 part: a.part,
                 mode: a.mode,
                 limit: a.limit,

@@ -301,6 +301,8 @@ pub struct SearchQuery {
     pub name: Option<String>,
     pub like: Option<u64>,
     pub key: Option<String>,
+    /// The take a `ranges` search looks in.
+    pub take: Option<u64>,
     /// A part name or `body`.
     pub part: Option<String>,
     pub mode: Option<String>,
@@ -320,6 +322,9 @@ impl SearchQuery {
             }
             if let Some(l) = self.limit {
                 v["limit"] = json!(l);
+            }
+            if let Some(t) = self.take {
+                v["take"] = json!(t);
             }
         };
         let mut v = match (&self.name, self.like, &self.key) {

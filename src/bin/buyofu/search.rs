@@ -9,8 +9,11 @@ use anyhow::Context;
 use buyofu::daemon::protocol::ProtoError;
 use buyofu::daemon::search::{self as daemon_search, Source, Target};
 use buyofu::dictionary::{Dictionary, DEFAULT_THRESHOLD};
+use buyofu::pipeline::PipelineConfig;
+use buyofu::search::ranges::{store_exemplars, StoredKeyer};
 use buyofu::search::{Index, Mode, Teachers};
-use buyofu::store::{MotionId, Store};
+use buyofu::standardize::StandardModel;
+use buyofu::store::{MotionId, Store, TakeId};
 use serde_json::Value;
 use std::path::Path;
 use std::process::ExitCode;
@@ -49,12 +52,29 @@ pub fn search(store: &Store, q: &SearchQuery) -> anyhow::Result<Value> {
         Some("body") => Some(Target::Body),
         Some(p) => Some(Target::Part(p.parse().map_err(|e| anyhow::anyhow!("--part {p}: {e} (or body)"))?)),
     };
-    let mode: Mode = q.mode.as_deref().unwrap_or("nearest").parse()?;
+    let ranges = daemon_search::ranges_mode(q.mode.as_deref()).map_err(anyhow::Error::msg)?;
     let limit = q.limit.unwrap_or(DEFAULT_LIMIT);
     let index = Index::from_store(store).context("building the search index")?;
     let dict = Dictionary::open(store, DEFAULT_THRESHOLD).context("opening the motion-word dictionary")?;
     let teachers = || Teachers::from_store(store).map(Arc::new).map_err(ProtoError::internal);
-    let src = Source { store, index: &index, dict: &dict, teachers: &teachers };
+    // The daemon's default configuration, as export uses: an offline database stores only
+    // its key parameters (which the keyer takes from the index).
+    let (cfg, model) = (PipelineConfig::default(), StandardModel::default());
+    let keyer = daemon_search::body_keyer(&index, &cfg, &model);
+    let keying = StoredKeyer { keyer: &keyer, upper: cfg.upper_frame, model: &model };
+    let exemplars = || {
+        let t = Teachers::from_store(store).map_err(ProtoError::internal)?;
+        store_exemplars(store, &t, keying).map(Arc::new).map_err(ProtoError::from)
+    };
+    let src = Source { store, index: &index, dict: &dict, teachers: &teachers, keying, exemplars: &exemplars };
+    if let Some(reject) = ranges {
+        let Some(name) = &q.name else { anyhow::bail!("search --mode ranges: give the NAME") };
+        let reply =
+            daemon_search::by_ranges(&src, name, target.unwrap_or(Target::Body), q.take.map(TakeId), reject, limit)?;
+        return Ok(object(reply));
+    }
+    anyhow::ensure!(q.take.is_none(), "search --take is for --mode ranges (the other modes search every take)");
+    let mode: Mode = q.mode.as_deref().unwrap_or("nearest").parse()?;
     let reply = match (q.like, &q.key, &q.name) {
         (Some(id), _, _) => daemon_search::like(&src, MotionId(id), target, mode, limit),
         (None, Some(key), _) => {
@@ -64,8 +84,13 @@ pub fn search(store: &Store, q: &SearchQuery) -> anyhow::Result<Value> {
         (None, None, Some(name)) => daemon_search::by_name(&src, name, target.unwrap_or(Target::Body), mode, limit),
         (None, None, None) => anyhow::bail!("search: give a NAME, --like ID or --key KEY"),
     }?;
+    Ok(object(reply))
+}
+
+/// A reply as the daemon sends it (without an id).
+fn object(reply: buyofu::daemon::protocol::Reply) -> Value {
     let mut v = serde_json::Map::with_capacity(reply.fields.len() + 1);
     v.insert("class".into(), Value::from(reply.class));
     v.extend(reply.fields);
-    Ok(Value::Object(v))
+    Value::Object(v)
 }

@@ -188,7 +188,22 @@ pub fn search(v: &Value) {
         cell(&v["mode"])
     );
     let hits = v["hits"].as_array().cloned().unwrap_or_default();
-    if v["part"] == "body" {
+    if v["mode"].as_str().is_some_and(|m| m.starts_with("ranges")) {
+        let skipped = v["skipped"].as_array().map_or(0, Vec::len);
+        println!("searched takes {} ({} frames), skipped {skipped}", cell(&v["takes"]), cell(&v["frames"]));
+        let mut t = Table::new(&[">take", ">frames", ">distance", ">spans", "motions", "name"]);
+        for h in &hits {
+            t.row(vec![
+                cell(&h["take"]),
+                cell(&h["frames"]),
+                dist(&h["distance"]),
+                cell(&h["spans"]),
+                cell(&h["motions"]),
+                cell(&h["name"]),
+            ]);
+        }
+        t.print();
+    } else if v["part"] == "body" {
         for (p, k) in v["keys"].as_object().into_iter().flatten() {
             println!("key {p:<10} {}", cell(k));
         }
