@@ -104,7 +104,9 @@ fn every_example_of_the_protocol_document_gets_a_reply_of_its_shape() {
     c.ok(serde_json::json!({"cmd": "name", "take": 1, "part": "right_arm", "from": seq, "to": seq + 12,
         "name": "Gedan Barai > Age Uke"}));
     doc.send(&mut c, "dictionary.rebuild");
-    for label in ["words", "dictionary", "search", "search.part", "search.knn", "search.like", "search.key"] {
+    for label in
+        ["words", "dictionary", "search", "search.part", "search.knn", "search.ranges", "search.like", "search.key"]
+    {
         doc.send(&mut q, label);
     }
     doc.send(&mut c, "rekey");
