@@ -104,11 +104,15 @@ fn every_example_of_the_protocol_document_gets_a_reply_of_its_shape() {
     c.ok(serde_json::json!({"cmd": "name", "take": 1, "part": "right_arm", "from": seq, "to": seq + 12,
         "name": "Gedan Barai > Age Uke"}));
     doc.send(&mut c, "dictionary.rebuild");
-    for label in
-        ["words", "dictionary", "search", "search.part", "search.knn", "search.ranges", "search.like", "search.key"]
-    {
+    for label in ["words", "dictionary", "search", "search.part", "search.knn", "search.like", "search.key"] {
         doc.send(&mut q, label);
     }
+    // The range search's teachers: a range whose five motions carry one name (the
+    // mark's first range, motions 1 to 5).
+    for id in 1..=5 {
+        c.ok(serde_json::json!({"cmd": "name", "motion": id, "name": "Age Uke"}));
+    }
+    doc.send(&mut q, "search.ranges");
     doc.send(&mut c, "rekey");
     let progress = c.pushes.iter().find(|p| p["class"] == "PROGRESS").expect("rekey pushed PROGRESS").clone();
     doc.push("PROGRESS", &progress);

@@ -465,7 +465,13 @@ pub fn by_ranges(
     let canon = Name::canonical(text);
     let exemplars = (src.exemplars)()?;
     if !exemplars.iter().any(|e| e.name == canon) {
-        return Err(not_taught(&canon, "range of all five parts"));
+        return Err(ProtoError::new(
+            Code::NotTaught,
+            format!(
+                "search: mode ranges compares with teacher ranges, and no range whose five parts' motions carry one \
+                 name is named '{canon}' yet: name all five motions of a range (or name a range without a part)"
+            ),
+        ));
     }
     let w = Windows::default();
     let search = w.apply(RangeSearch::new(exemplars.to_vec(), src.keying.keyer));
