@@ -219,8 +219,8 @@ pub fn store_exemplars(store: &Store, teachers: &Teachers, k: StoredKeyer<'_>) -
     let mut takes = std::collections::BTreeMap::new();
     let mut out = Vec::new();
     for (name, take, a, b) in teachers.body_spans() {
-        if !takes.contains_key(&take) {
-            takes.insert(take, store.take(take)?);
+        if let std::collections::btree_map::Entry::Vacant(v) = takes.entry(take) {
+            v.insert(store.take(take)?);
         }
         let Some(rec) = &takes[&take] else { continue };
         let std = match Standardized::range(store, rec, a, b, k.upper, k.model) {
