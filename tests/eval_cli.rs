@@ -9,16 +9,11 @@ use std::process::Command;
 
 /// The first `per_name` clips of two names of a session, pointed at `data`.
 fn subset(session: u32, data: &Path, per_name: usize, out: &Path) -> PathBuf {
-    let src = format!("{}/eval/shorinryu-session{session}.tsv", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(src).unwrap();
-    let mut rows = Vec::new();
-    for name in ["Mae Geri Left", "Mae Geri Right"] {
-        let of: Vec<&str> = text.lines().filter(|l| l.split('\t').nth(1) == Some(name)).take(per_name).collect();
-        assert_eq!(of.len(), per_name, "session {session} has {per_name} clips of {name}");
-        rows.extend(of.into_iter().map(|l| l.replacen("../../shared/data", &data.display().to_string(), 1)));
-    }
-    let path = out.join(format!("s{session}.tsv"));
-    std::fs::write(&path, rows.join("\n") + "\n").unwrap();
+    let path = common::shorinryu_subset(session, data, out, |name, before| {
+        ["Mae Geri Left", "Mae Geri Right"].contains(&name) && before < per_name
+    });
+    let rows = std::fs::read_to_string(&path).unwrap().lines().count();
+    assert_eq!(rows, 2 * per_name, "session {session} has {per_name} clips of each name");
     path
 }
 

@@ -9,29 +9,7 @@ use std::process::Command;
 
 /// The first `per_name` clips of every name of a session, pointed at `data`.
 fn subset(session: u32, data: &Path, per_name: usize, out: &Path) -> PathBuf {
-    let src = format!("{}/eval/shorinryu-session{session}.tsv", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(src).unwrap();
-    let mut rows: Vec<String> = Vec::new();
-    let mut seen: Vec<(String, usize)> = Vec::new();
-    for l in text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()) {
-        let name = l.split('\t').nth(1).unwrap().to_string();
-        let k = match seen.iter_mut().find(|(n, _)| *n == name) {
-            Some(e) => {
-                e.1 += 1;
-                e.1
-            }
-            None => {
-                seen.push((name, 1));
-                1
-            }
-        };
-        if k <= per_name {
-            rows.push(l.replacen("../../shared/data", &data.display().to_string(), 1));
-        }
-    }
-    let path = out.join(format!("s{session}.tsv"));
-    std::fs::write(&path, rows.join("\n") + "\n").unwrap();
-    path
+    common::shorinryu_subset(session, data, out, |_, before| before < per_name)
 }
 
 #[test]

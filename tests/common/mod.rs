@@ -97,3 +97,29 @@ pub fn shared_data() -> Option<std::path::PathBuf> {
         None
     }
 }
+
+/// A Shorin-ryu label file of `eval/` cut down for a test: the rows of `session` that `keep`
+/// takes (given the row's name and how many rows of that name came before it), pointed at
+/// `data`, written to `out/s<session>.tsv`.
+pub fn shorinryu_subset(
+    session: u32,
+    data: &std::path::Path,
+    out: &std::path::Path,
+    keep: impl Fn(&str, usize) -> bool,
+) -> std::path::PathBuf {
+    let src = format!("{}/eval/shorinryu-session{session}.tsv", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(src).unwrap();
+    let mut seen: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
+    let mut rows = Vec::new();
+    for l in text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()) {
+        let name = l.split('\t').nth(1).unwrap_or("");
+        let before = seen.entry(name.to_string()).or_default();
+        if keep(name, *before) {
+            rows.push(l.replacen("../../shared/data", &data.display().to_string(), 1));
+        }
+        *before += 1;
+    }
+    let path = out.join(format!("s{session}.tsv"));
+    std::fs::write(&path, rows.join("\n") + "\n").unwrap();
+    path
+}
