@@ -86,15 +86,23 @@ if [ -d "$data" ]; then
   # Continuous (issue 12): each rotation's database session joined into one take, boundaries
   # detected, names searched as time ranges, IoU >= 0.5; reject distance chosen on the teachers.
   echo "== Shorin-ryu, continuous takes (buyofu eval --continuous, default key, IoU >= 0.5)"
-  printf '%-3s %-9s %6s %6s %6s %7s\n' db teachers recall prec. mAP reject
+  : > "$tmp/cont"
   for rot in "1 2 3" "1 3 2" "2 3 1"; do
     set -- $rot
+    printf '%s\t%s,%s\t' "$3" "$1" "$2" >> "$tmp/cont"
     "$bin" eval --continuous --json --teacher "$tmp/shorin$1.tsv" --teacher "$tmp/shorin$2.tsv" \
-      --database "$tmp/shorin$3.tsv" 2>/dev/null | python3 -c '
-import json, sys
-r = json.load(sys.stdin)
-print(f"{sys.argv[1]:<3} {sys.argv[2]:<9} {r[\"recall\"]:>6.3f} {r[\"precision\"]:>6.3f} {r[\"map\"]:>6.3f} {r[\"reject\"] or 0:>7.3f}")' "$3" "$1,$2"
+      --database "$tmp/shorin$3.tsv" 2>/dev/null >> "$tmp/cont"
   done
+  python3 - "$tmp/cont" <<'PY'
+import json, sys
+rows = [line.split("\t", 2) for line in open(sys.argv[1])]
+print(f"{'db':<3} {'teachers':<9} {'recall':>6} {'prec.':>6} {'mAP':>6} {'reject':>7}")
+for db, teachers, js in rows:
+    r = json.loads(js)
+    print(f"{db:<3} {teachers:<9} {r['recall']:>6.3f} {r['precision']:>6.3f} {r['map']:>6.3f} {r['reject'] or 0:>7.3f}")
+mean = lambda k: sum(json.loads(js)[k] for _, _, js in rows) / len(rows)
+print(f"{'mean':<13} {mean('recall'):>6.3f} {mean('precision'):>6.3f} {mean('map'):>6.3f}")
+PY
 
   echo "== Shorin-ryu, settings chosen per rotation on its teacher sessions only"
   python3 - "$tmp/chosen" <<'PY'
