@@ -11,39 +11,13 @@ use std::time::Duration;
 mod flock {
     use super::*;
     use buyofu::link::port::Port;
-    use buyofu::tracker::flock::Hemisphere;
+
     use buyofu::tracker::flock::{AddressingMode, FlockLexer, Format, ReportRate};
-    use buyofu::units::INCH;
-    use buyofu_sim::flock::{transmitter_position, FlockDevice, FlockDeviceConfig, SOFTWARE_REVISION};
-    use glam::{Quat, Vec3};
 
-    use buyofu_sim::testkit::{fixed, Fixed};
+    use buyofu_sim::flock::{FlockDevice, FlockDeviceConfig, SOFTWARE_REVISION};
 
-    fn rotation_angle(a: Quat, b: Quat) -> f32 {
-        let d = a.conjugate() * b;
-        2.0 * Vec3::new(d.x, d.y, d.z).length().atan2(d.w.abs())
-    }
+    use buyofu_sim::testkit::{check_frame, fixed, Fixed};
 
-    /// What receiver `i` should report, computed from the placement alone.
-    fn expected(world: &Pose, h: Hemisphere) -> Pose {
-        Pose { pos: world.pos - transmitter_position(h), rot: world.rot }
-    }
-
-    fn check_frame(frame: &Frame, s: &Fixed, format: Format, full_scale_in: f32) {
-        let lsb_m = 4.0 * full_scale_in / 32768.0 * INCH;
-        for (i, got) in frame.samples().iter().enumerate() {
-            assert!(got.valid, "sensor {i}");
-            let want = expected(&s.poses[i], Hemisphere::Forward);
-            if format.has_position() {
-                assert!((got.pose.pos - want.pos).abs().max_element() <= lsb_m, "{format:?} sensor {i} position");
-            } else {
-                assert_eq!(got.pose.pos, Vec3::ZERO);
-            }
-            if format != Format::Position {
-                assert!(rotation_angle(got.pose.rot, want.rot) < 1.5e-3, "{format:?} sensor {i} orientation");
-            }
-        }
-    }
     use buyofu::tracker::flock::{shutdown, startup, FlockSetup};
     use buyofu::tracker::{Mode, TrackerError, Waits};
     use serialport::{SerialPort, TTYPort};

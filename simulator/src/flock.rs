@@ -462,7 +462,7 @@ mod tests {
     use buyofu_tracker::units::{quat_from_euler_deg, INCH};
     use proptest::prelude::*;
 
-    use crate::testkit::{fixed, Fixed};
+    use crate::testkit::{check_frame, fixed, rotation_angle, Fixed};
 
     fn send(dev: &mut FlockDevice, s: &mut Fixed, bytes: &[u8]) -> Vec<u8> {
         let mut out = Vec::new();
@@ -491,32 +491,6 @@ mod tests {
 
     fn frames(lx: &mut FlockLexer, bytes: &[u8]) -> Vec<Frame> {
         bytes.iter().filter_map(|&b| lx.push(b)).collect()
-    }
-
-    fn rotation_angle(a: Quat, b: Quat) -> f32 {
-        let d = a.conjugate() * b;
-        2.0 * Vec3::new(d.x, d.y, d.z).length().atan2(d.w.abs())
-    }
-
-    /// What receiver `i` should report, computed from the placement alone.
-    fn expected(world: &Pose, h: Hemisphere) -> Pose {
-        Pose { pos: world.pos - transmitter_position(h), rot: world.rot }
-    }
-
-    fn check_frame(frame: &Frame, s: &Fixed, format: Format, full_scale_in: f32) {
-        let lsb_m = 4.0 * full_scale_in / 32768.0 * INCH;
-        for (i, got) in frame.samples().iter().enumerate() {
-            assert!(got.valid, "sensor {i}");
-            let want = expected(&s.poses[i], Hemisphere::Forward);
-            if format.has_position() {
-                assert!((got.pose.pos - want.pos).abs().max_element() <= lsb_m, "{format:?} sensor {i} position");
-            } else {
-                assert_eq!(got.pose.pos, Vec3::ZERO);
-            }
-            if format != Format::Position {
-                assert!(rotation_angle(got.pose.rot, want.rot) < 1.5e-3, "{format:?} sensor {i} orientation");
-            }
-        }
     }
 
     #[test]

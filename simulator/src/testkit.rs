@@ -3,10 +3,10 @@
 
 use crate::device::Sensors;
 use crate::flock::transmitter_position;
-use buyofu_tracker::frame::Pose;
-use buyofu_tracker::tracker::flock::Hemisphere;
-use buyofu_tracker::units::quat_from_euler_deg;
-use glam::Vec3;
+use buyofu_tracker::frame::{Frame, Pose};
+use buyofu_tracker::tracker::flock::{Format, Hemisphere};
+use buyofu_tracker::units::{quat_from_euler_deg, INCH};
+use glam::{Quat, Vec3};
 
 /// Fixed poses; counts the measurements taken.
 pub struct Fixed {
@@ -37,4 +37,32 @@ pub fn fixed(n: usize) -> Fixed {
         })
         .collect();
     Fixed { poses, measurements: 0 }
+}
+
+/// The angle between two orientations, radians.
+pub fn rotation_angle(a: Quat, b: Quat) -> f32 {
+    let d = a.conjugate() * b;
+    2.0 * Vec3::new(d.x, d.y, d.z).length().atan2(d.w.abs())
+}
+
+/// What a receiver at `world` should report, computed from the placement alone.
+pub fn expected(world: &Pose, h: Hemisphere) -> Pose {
+    Pose { pos: world.pos - transmitter_position(h), rot: world.rot }
+}
+
+/// Asserts that a decoded frame reports `s`'s poses within one position step and 1.5 mrad.
+pub fn check_frame(frame: &Frame, s: &Fixed, format: Format, full_scale_in: f32) {
+    let lsb_m = 4.0 * full_scale_in / 32768.0 * INCH;
+    for (i, got) in frame.samples().iter().enumerate() {
+        assert!(got.valid, "sensor {i}");
+        let want = expected(&s.poses[i], Hemisphere::Forward);
+        if format.has_position() {
+            assert!((got.pose.pos - want.pos).abs().max_element() <= lsb_m, "{format:?} sensor {i} position");
+        } else {
+            assert_eq!(got.pose.pos, Vec3::ZERO);
+        }
+        if format != Format::Position {
+            assert!(rotation_angle(got.pose.rot, want.rot) < 1.5e-3, "{format:?} sensor {i} orientation");
+        }
+    }
 }
