@@ -169,6 +169,11 @@ impl Ingest {
         &self.stored
     }
 
+    /// Takes the motions stored by the last call (for a publisher: no copy).
+    pub fn drain_stored(&mut self) -> std::vec::Drain<'_, MotionRecord> {
+        self.stored.drain(..)
+    }
+
     /// Appends a frame (raw first), runs the pipeline, and stores the motions it completed.
     /// Returns the frame's seq.
     pub fn push(&mut self, frame: &Frame) -> Result<u64, IngestError> {

@@ -150,8 +150,8 @@ impl LiveTake {
     }
 
     fn collect(&mut self, out: &mut Vec<MotionRecord>) {
-        let stored = self.ingest.stored();
-        self.motions += stored.len() as u64;
-        out.extend_from_slice(stored);
+        let before = out.len();
+        out.extend(self.ingest.drain_stored());
+        self.motions += (out.len() - before) as u64;
     }
 }
