@@ -423,6 +423,9 @@ fn build(
         }
     }
 
+    if let Some(s) = opts.scale.filter(|s| !(s.is_finite() && *s > 0.0)) {
+        return Err(src.invalid(0, format!("scale option {s} is not a positive length")));
+    }
     let mut rest = vec![Pose::IDENTITY; n];
     file_skeleton.rest_pose(&mut rest);
     if let Some(a) =
@@ -447,8 +450,7 @@ fn build(
         }
     };
     let scale = match opts.scale {
-        Some(s) if s.is_finite() && s > 0.0 => s,
-        Some(s) => return Err(src.invalid(0, format!("scale option {s} is not a positive length"))),
+        Some(s) => s,
         None if export => crate::units::CM,
         None => axes::detect_scale(&rest),
     };
@@ -567,7 +569,7 @@ impl File<'_> {
         let mut plan = Rebase::plan(self.s, a, &world);
         let mut rest = vec![Pose::IDENTITY; plan.skeleton().len()];
         plan.skeleton().rest_pose(&mut rest);
-        let scale = opts.scale.filter(|s| s.is_finite() && *s > 0.0).unwrap_or_else(|| axes::detect_scale(&rest));
+        let scale = opts.scale.unwrap_or_else(|| axes::detect_scale(&rest));
         plan.scale(scale);
         let m = plan.skeleton().len();
         let mut root = Vec::with_capacity(self.frames);
