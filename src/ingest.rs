@@ -58,6 +58,15 @@ struct TakePipeline {
     namers: Vec<Namer>,
 }
 
+impl TakePipeline {
+    /// Drops the namers of ranges already stored (their last frame is written and no cut
+    /// motion of theirs waits), so that they count no more as pending.
+    fn forget_stored_names(&mut self, written: u64) {
+        let pending = &self.pending;
+        self.namers.retain(|n| n.end > written || pending.iter().any(|m| m.start == n.start));
+    }
+}
+
 /// A take being ingested.
 pub struct Ingest {
     store: Store,
@@ -159,6 +168,16 @@ impl Ingest {
         self.cutter.as_ref().map(|c| c.offset)
     }
 
+    /// Named ranges supplied and not yet stored (None: not cutting).
+    pub fn pending_names(&self) -> Option<usize> {
+        self.cutter.as_ref().map(|c| c.namers.len())
+    }
+
+    /// The longest range the pipeline keys from its history (None: not cutting).
+    pub fn history_frames(&self) -> Option<u64> {
+        self.cutter.as_ref().map(|c| c.pipeline.history_frames())
+    }
+
     /// The standardized form of the last frame, when cutting.
     pub fn last_standardized(&self) -> Option<&StdFrame> {
         self.cutter.as_ref().map(|c| c.pipeline.last_standardized())
@@ -256,6 +275,7 @@ impl Ingest {
             c.pending.push_back(m);
         }
         if c.pending.is_empty() {
+            c.forget_stored_names(self.writer.written_through());
             return Ok(());
         }
         if self.commit == Commit::Eager && c.pending.iter().any(|m| m.end > self.writer.written_through()) {
@@ -285,6 +305,7 @@ impl Ingest {
             })?;
             self.stored.push(rec);
         }
+        c.forget_stored_names(written);
         if self.commit == Commit::Eager && self.stored.len() > before {
             self.store.flush()?;
         }

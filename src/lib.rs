@@ -34,7 +34,7 @@
 //! - [`search`]: matching modes (the paper's and `nearest`, `knn`), the inverted index.
 //! - [`eval`]: the paper's Table 1 on label files.
 //! - [`export`]: takes, ranges and basic motions out as BVH and CSV.
-//! - [`time`]: UTC timestamps.
+//! - [`time`]: UTC timestamps; [`escape`]: client text made safe for logs and terminals.
 //! - [`daemon`]: `buyofud`, takes and the control and query sockets (docs/PROTOCOL.md).
 
 pub use buyofu_motion::{labels, mocap, part, synthetic};
@@ -42,6 +42,7 @@ pub use buyofu_tracker::{frame, rawlog, site, tracker, units};
 
 pub mod daemon;
 pub mod dictionary;
+pub mod escape;
 pub mod eval;
 pub mod export;
 pub mod generate;

@@ -271,6 +271,11 @@ impl Pipeline {
         self.history.next
     }
 
+    /// Frames the history holds: a supplied range longer than this cannot be keyed live.
+    pub fn history_frames(&self) -> u64 {
+        self.history.cap()
+    }
+
     /// The standardized form of the last frame pushed.
     pub fn last_standardized(&self) -> &StdFrame {
         &self.scratch

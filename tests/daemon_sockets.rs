@@ -1,33 +1,54 @@
-//! Sockets on disk: modes 0660 and 0750 with the configured group; a peer outside the
-//! group refused and one inside it served (child processes that drop to uid 65534), with
-//! its uid recorded; a stale socket replaced, a live daemon refused, a held database
-//! refused; socket activation with LISTEN_FDS / LISTEN_FDNAMES.
+//! Sockets on disk: modes 0660 and 0751, the control socket with the operators' group and
+//! the query socket with the readers'; a query-group member refused on the control socket
+//! by the kernel, and by the daemon's own check of its credentials when the file's mode
+//! lets it through; a run or database directory that another user created first refuses
+//! the start (child processes that drop to uid 65534); 64 idle clients do not lock the next
+//! operator out, and idle connections are closed (watchers are not); a stale socket
+//! replaced, a live daemon refused, a held database refused; socket activation with
+//! LISTEN_FDS / LISTEN_FDNAMES.
 
 mod daemon_util;
 
 use daemon_util::{daemon_bin, start_sim, Client, Rig, RigOptions};
 use serde_json::json;
+use std::io::{BufRead, BufReader};
 use std::os::fd::AsRawFd;
 use std::os::unix::fs::{MetadataExt, PermissionsExt};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::os::unix::process::CommandExt;
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 const NOBODY: u32 = 65534;
 const NOGROUP: u32 = 65534;
+/// The operators' group of these tests: a gid with no name (the daemon takes numbers).
+const CONTROL_GID: u32 = 4242;
 
-/// Run as a child process that dropped its privileges: connects to the socket in
-/// `BUYOFU_PEER_SOCKET`, sends the line in `BUYOFU_PEER_LINE`, prints what happened.
+/// Run as a child process that dropped its privileges: with `BUYOFU_PEER_MKDIR`, creates
+/// that directory; else connects to the socket in `BUYOFU_PEER_SOCKET`, sends the line in
+/// `BUYOFU_PEER_LINE` once greeted, prints what happened.
 #[test]
 fn peer_helper() {
-    let Ok(path) = std::env::var("BUYOFU_PEER_SOCKET") else { return };
     // SAFETY: getuid/getgid have no preconditions.
     let (uid, gid) = unsafe { (libc::getuid(), libc::getgid()) };
+    if let Ok(dir) = std::env::var("BUYOFU_PEER_MKDIR") {
+        match std::fs::create_dir(&dir) {
+            Ok(()) => println!("PEER uid={uid} gid={gid} created {dir}"),
+            Err(e) => println!("PEER uid={uid} gid={gid} mkdir failed {e}"),
+        }
+        return;
+    }
+    let Ok(path) = std::env::var("BUYOFU_PEER_SOCKET") else { return };
     match UnixStream::connect(&path) {
         Ok(s) => {
-            let mut c = Client::on(s);
+            let mut greeting = String::new();
+            BufReader::new(s.try_clone().unwrap()).read_line(&mut greeting).unwrap();
+            if !greeting.contains("\"VERSION\"") {
+                println!("PEER uid={uid} gid={gid} greeted {}", greeting.trim());
+                return;
+            }
+            let mut c = Client::on_greeted(s, &greeting);
             let line = std::env::var("BUYOFU_PEER_LINE").unwrap_or_else(|_| "{\"cmd\":\"status\"}".into());
             let r = c.send(&serde_json::from_str(&line).unwrap());
             println!("PEER uid={uid} gid={gid} connected {r}");
@@ -36,14 +57,14 @@ fn peer_helper() {
     }
 }
 
-/// Runs [`peer_helper`] as `uid`:`gid` (no supplementary groups); its report line.
-fn as_peer(uid: u32, gid: u32, socket: &Path, line: &str) -> String {
+/// Runs [`peer_helper`] as `uid`:`gid` (no supplementary groups) with `env`; its report line.
+fn as_peer(uid: u32, gid: u32, env: &[(&str, &str)]) -> String {
     let exe = std::env::current_exe().unwrap();
     let mut cmd = Command::new(exe);
-    cmd.args(["peer_helper", "--exact", "--nocapture", "--test-threads", "1"])
-        .env("BUYOFU_PEER_SOCKET", socket)
-        .env("BUYOFU_PEER_LINE", line)
-        .stdin(Stdio::null());
+    cmd.args(["peer_helper", "--exact", "--nocapture", "--test-threads", "1"]).stdin(Stdio::null());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
     // SAFETY: only async-signal-safe system calls between fork and exec.
     unsafe {
         cmd.pre_exec(move || {
@@ -59,38 +80,137 @@ fn as_peer(uid: u32, gid: u32, socket: &Path, line: &str) -> String {
     line.unwrap_or_else(|| panic!("no report from the peer: {text}")).to_string()
 }
 
-#[test]
-fn socket_modes_group_and_peers() {
+fn connect_as(uid: u32, gid: u32, socket: &Path, line: &str) -> String {
+    as_peer(uid, gid, &[("BUYOFU_PEER_SOCKET", socket.to_str().unwrap()), ("BUYOFU_PEER_LINE", line)])
+}
+
+/// Whether this process can drop a child to uid 65534 (it must be root); says so if not.
+fn can_drop_privileges() -> bool {
     // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 || buyofu::daemon::sockets::group_gid("nogroup").ok().flatten() != Some(NOGROUP)
-    {
-        println!("skipping: dropping to uid 65534 needs root and the group nogroup (65534)");
+    if unsafe { libc::geteuid() } != 0 {
+        println!("skipping: dropping a child process to uid 65534 needs root (these tests run as uid {})", unsafe {
+            libc::geteuid()
+        });
+        return false;
+    }
+    true
+}
+
+#[test]
+fn two_groups_checked_by_file_mode_and_again_by_peer_credentials() {
+    if !can_drop_privileges() {
         return;
     }
-    let rig = Rig::start(RigOptions { group: "nogroup", ..RigOptions::default() });
+    let rig = Rig::start(RigOptions { group: "65534", control_group: "4242", ..RigOptions::default() });
     // The peers must be able to reach the run directory through the temporary directory.
     std::fs::set_permissions(rig.dir.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
     let run = std::fs::metadata(&rig.run_dir).unwrap();
-    assert_eq!((run.mode() & 0o7777, run.gid()), (0o750, NOGROUP), "run directory");
-    for p in [rig.control_path(), rig.query_path()] {
+    assert_eq!((run.mode() & 0o7777, run.gid()), (0o751, NOGROUP), "run directory");
+    for (p, gid) in [(rig.control_path(), CONTROL_GID), (rig.query_path(), NOGROUP)] {
         let m = std::fs::metadata(&p).unwrap();
-        assert_eq!((m.mode() & 0o7777, m.gid()), (0o660, NOGROUP), "{}", p.display());
+        assert_eq!((m.mode() & 0o7777, m.gid()), (0o660, gid), "{}", p.display());
     }
-    // Outside the group: refused, on both sockets.
+    // A query-group member: served on the query socket, refused by the kernel on the control one.
+    let r = connect_as(NOBODY, NOGROUP, &rig.query_path(), r#"{"cmd":"takes"}"#);
+    assert!(r.contains("connected") && r.contains("\"class\":\"TAKES\""), "{r}");
+    let r = connect_as(NOBODY, NOGROUP, &rig.control_path(), r#"{"cmd":"take.purge","take":1}"#);
+    assert!(r.contains("refused PermissionDenied"), "{r}");
+    // In neither group: refused on both.
     for p in [rig.control_path(), rig.query_path()] {
-        let r = as_peer(NOBODY, 1, &p, r#"{"cmd":"status"}"#);
+        let r = connect_as(NOBODY, 1, &p, r#"{"cmd":"status"}"#);
         assert!(r.contains("refused PermissionDenied"), "{r}");
     }
-    // In the group: served, and what it does carries its uid.
-    let r = as_peer(NOBODY, NOGROUP, &rig.control_path(), r#"{"cmd":"take.start","actor":"P1"}"#);
+    // An operator: served, and what it does carries its uid.
+    let r = connect_as(NOBODY, CONTROL_GID, &rig.control_path(), r#"{"cmd":"take.start","actor":"P1"}"#);
     assert!(r.contains("connected") && r.contains("\"class\":\"ACK\""), "{r}");
-    let r = as_peer(NOBODY, NOGROUP, &rig.query_path(), r#"{"cmd":"takes"}"#);
-    assert!(r.contains("\"uid\":65534"), "{r}");
+    // The control socket's mode widened by mistake: the daemon still refuses the query-group
+    // member, from its credentials, and logs its uid.
+    std::fs::set_permissions(rig.control_path(), std::fs::Permissions::from_mode(0o666)).unwrap();
+    let r = connect_as(NOBODY, NOGROUP, &rig.control_path(), r#"{"cmd":"take.stop"}"#);
+    assert!(r.contains("greeted") && r.contains("\"code\":\"not_permitted\""), "{r}");
+    assert!(r.contains("uid 65534") && r.contains("gid 4242"), "{r}");
+    let log = std::fs::read_to_string(&rig.log).unwrap();
+    assert!(log.lines().any(|l| l.contains("control socket: connection refused") && l.contains("uid 65534")), "{log}");
+    // The take the operator started is still open: the refused peer did nothing.
     let mut c = rig.control();
     let stop = c.ok(json!({"cmd": "take.stop"}));
     assert_eq!(stop["take"], 1);
     let mut q = rig.query();
     assert_eq!(q.ok(json!({"cmd": "takes"}))["takes"][0]["uid"], NOBODY);
+}
+
+#[test]
+fn a_run_or_database_directory_another_user_created_refuses_the_start() {
+    if !can_drop_privileges() {
+        return;
+    }
+    let rig = Rig::prepare(&RigOptions::default());
+    std::fs::set_permissions(rig.dir.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
+    // A directory any local user may create entries in, like /tmp.
+    let shared = rig.dir.path().join("shared");
+    std::fs::create_dir(&shared).unwrap();
+    std::fs::set_permissions(&shared, std::fs::Permissions::from_mode(0o1777)).unwrap();
+    for (what, flag) in [("run directory", "--run-dir"), ("database directory", "--db")] {
+        let dir = shared.join(flag.trim_start_matches('-'));
+        let r = as_peer(NOBODY, NOGROUP, &[("BUYOFU_PEER_MKDIR", dir.to_str().unwrap())]);
+        assert!(r.contains("created"), "{r}");
+        assert_eq!(std::fs::metadata(&dir).unwrap().uid(), NOBODY);
+        let out = rig.command().arg(flag).arg(&dir).stdin(Stdio::null()).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        assert!(err.contains(what) && err.contains("belongs to uid 65534"), "{err}");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "the refused daemon put something in {}", dir.display());
+    }
+    // Others may write in it (and own it or not): refused too.
+    let open = rig.dir.path().join("open");
+    std::fs::create_dir(&open).unwrap();
+    std::fs::set_permissions(&open, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let out = rig.command().arg("--run-dir").arg(&open).stdin(Stdio::null()).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("writable by others"), "{err}");
+}
+
+#[test]
+fn idle_clients_neither_lock_operators_out_nor_stay_for_ever() {
+    let rig = Rig::start(RigOptions { settings: &[("daemon", "idle_ms = 2500")], ..RigOptions::default() });
+    let greeted = |p: &Path| {
+        let s = UnixStream::connect(p).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+        let mut r = BufReader::new(s);
+        let mut line = String::new();
+        r.read_line(&mut line).unwrap();
+        (r, line)
+    };
+    let mut watcher = rig.query();
+    watcher.ok(json!({"cmd": "watch", "frames": "none"}));
+    let since = Instant::now();
+    // 64 idle clients: every ordinary slot of the control socket.
+    let idle: Vec<_> = (0..64)
+        .map(|_| {
+            let (r, line) = greeted(&rig.control_path());
+            assert!(line.contains("\"VERSION\""), "{line}");
+            r
+        })
+        .collect();
+    // The next operator is served, from a slot kept for control; so are three more.
+    let mut kept: Vec<Client> = (0..4).map(|_| rig.control()).collect();
+    kept[0].ok(json!({"cmd": "status"}));
+    // Beyond the kept slots: busy.
+    let (_busy, line) = greeted(&rig.control_path());
+    assert!(line.contains("\"code\":\"busy\""), "{line}");
+    kept[3].ok(json!({"cmd": "status"}));
+    // Idle clients are closed, each told why, not before daemon.idle_ms.
+    for mut r in idle {
+        let mut line = String::new();
+        r.read_line(&mut line).unwrap();
+        assert!(line.contains("\"code\":\"idle\""), "{line}");
+        assert!(since.elapsed() >= Duration::from_millis(2000), "closed after {:?}", since.elapsed());
+        line.clear();
+        assert_eq!(r.read_line(&mut line).unwrap(), 0, "the connection is closed after the idle ERROR");
+    }
+    // Room again for ordinary clients; the watcher was never idle.
+    rig.control().ok(json!({"cmd": "status"}));
+    watcher.ok(json!({"cmd": "poll"}));
 }
 
 #[test]

@@ -44,16 +44,23 @@ fn the_units_verify_cleanly_and_agree_with_the_daemon() {
     assert_eq!(setting(&service, "User"), ["buyofu"]);
     assert_eq!(setting(&service, "SupplementaryGroups"), ["dialout"]);
     assert_eq!(setting(&service, "StateDirectory"), ["buyofu"]);
-    for (unit, name, sock) in [
-        ("config/buyofud-control.socket", "control", "control.sock"),
-        ("config/buyofud-query.socket", "query", "query.sock"),
+    // The database is not for other users; both sockets' groups pass through the run directory.
+    assert_eq!(setting(&service, "StateDirectoryMode"), ["0750"]);
+    assert_eq!(setting(&service, "RuntimeDirectoryMode"), [format!("{:04o}", buyofu::daemon::sockets::RUN_DIR_MODE)]);
+    // The groups are the configuration's defaults: control for operators, query for readers.
+    let defaults = buyofu::daemon::config::Config::default();
+    assert_eq!(defaults.daemon.control_group, "buyofu-ctl");
+    for (unit, name, sock, group) in [
+        ("config/buyofud-control.socket", "control", "control.sock", "buyofu-ctl"),
+        ("config/buyofud-query.socket", "query", "query.sock", "buyofu"),
     ] {
         let s = unit_settings(&read(unit));
         // buyofud finds its sockets by these names in LISTEN_FDNAMES.
         assert_eq!(setting(&s, "FileDescriptorName"), [name], "{unit}");
         assert_eq!(setting(&s, "ListenStream"), [format!("/run/buyofu/{sock}").as_str()], "{unit}");
         assert_eq!(setting(&s, "SocketMode"), ["0660"], "{unit}");
-        assert_eq!(setting(&s, "SocketGroup"), ["buyofu"], "{unit}");
+        assert_eq!(setting(&s, "SocketGroup"), [group], "{unit}");
+        assert_eq!(setting(&s, "DirectoryMode"), [format!("{:04o}", buyofu::daemon::sockets::RUN_DIR_MODE)], "{unit}");
         assert_eq!(setting(&s, "Service"), ["buyofud.service"], "{unit}");
     }
     if !tool("systemd-analyze") {
@@ -90,7 +97,9 @@ fn sysusers_creates_the_daemon_user_in_its_groups() {
         .unwrap();
     let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success(), "{text}");
-    for want in ["Creating group 'buyofu'", "Creating group 'dialout'", "Creating user 'buyofu'"] {
+    for want in
+        ["Creating group 'buyofu'", "Creating group 'buyofu-ctl'", "Creating group 'dialout'", "Creating user 'buyofu'"]
+    {
         assert!(text.contains(want), "{want:?} not in: {text}");
     }
 }

@@ -17,7 +17,9 @@ use super::event::{
 };
 use super::live::LiveTake;
 use super::meter::Meter;
+use super::supervise::Reporter;
 use super::protocol::{Code, ProtoError};
+use crate::escape::escaped;
 use crate::frame::Frame;
 use crate::link::{DeviceNotice, LinkEvent, LinkStats};
 use crate::part::Part;
@@ -44,6 +46,8 @@ pub struct CaptureSetup {
     pub link: Arc<LinkStats>,
     /// The search index, told of every motion stored (it never makes capture wait).
     pub catalog: Arc<super::catalog::Catalog>,
+    /// Told when the pipeline thread ends, or when the link does (its channel closes).
+    pub supervisor: Reporter,
 }
 
 /// Starts the pipeline thread on the link's frames.
@@ -78,7 +82,8 @@ pub fn spawn(
         meter: Meter::default(),
         out: Vec::with_capacity(16),
     };
-    let thread = std::thread::Builder::new().name("buyofud-capture".into()).spawn(move || c.run(frames, cmds))?;
+    let supervisor = c.setup.supervisor.clone();
+    let thread = super::supervise::thread("buyofud-capture", "pipeline thread", supervisor, move || c.run(frames, cmds))?;
     Ok((handle, thread))
 }
 
@@ -112,7 +117,8 @@ impl Capture {
                     Ok(LinkEvent::Frame(f)) => self.frame(f),
                     Ok(LinkEvent::Device(n)) => self.device(n),
                     Err(_) => {
-                        tracing::warn!("the link has ended: no more frames");
+                        // The link task ended (it owns the sending side): no more frames.
+                        self.setup.supervisor.report("link", "ended (the pipeline's frame channel closed)");
                         frames = None;
                     }
                 },
@@ -300,7 +306,7 @@ impl Capture {
         }
         self.shared.open_take.store(id.0, Ordering::Release);
         self.take = Some(live);
-        tracing::info!("take {id} started: actor {actor}, uid {uid:?}, calibrated {}", cal.is_some());
+        tracing::info!("take {id} started: actor {}, uid {uid:?}, calibrated {}", escaped(&actor), cal.is_some());
         let (calibrated, connected) = (cal.is_some(), self.meter.connected);
         Ok(Done::TakeStarted(TakeStarted { take: id, actor, label, started_ms: rec.started_ms, calibrated, connected }))
     }
@@ -403,6 +409,33 @@ impl Capture {
                         ),
                     ));
                 }
+                // Refused now rather than acknowledged and dropped when its last frame comes.
+                let history = t.history_frames().unwrap_or(u64::MAX);
+                if to - from > history {
+                    let fps = self.setup.config.tracker.fps;
+                    return Err(ProtoError::new(
+                        Code::BeyondHistory,
+                        format!(
+                            "name: frames {from}..{to} of take {take} ({:.1} s) are more than the live history \
+                             keeps ({history} frames, {:.1} s: pipeline.history_s) and reach frames still to come: \
+                             name them again once frame {} has come (or after take.stop), and they are cut from \
+                             the stored frames",
+                            (to - from) as f64 / fps,
+                            history as f64 / fps,
+                            to - 1
+                        ),
+                    ));
+                }
+                let max = self.setup.config.capture.max_pending_names;
+                if t.pending_names() >= max {
+                    return Err(ProtoError::new(
+                        Code::TooManyPending,
+                        format!(
+                            "name: {max} named ranges of take {take} already wait for their frames \
+                             (capture.max_pending_names): name frames {from}..{to} once they have come"
+                        ),
+                    ));
+                }
                 t.supply(part, from, to, name, uid);
                 return Ok(Done::NamePending { take, part, from, to, name: name.to_string() });
             }
@@ -422,7 +455,7 @@ impl Capture {
             )));
         }
         let timeout = Duration::from_secs_f64(self.setup.config.capture.calibration_timeout_s);
-        tracing::info!("calibrating actor {actor}: waiting for a still stretch");
+        tracing::info!("calibrating actor {}: waiting for a still stretch", escaped(&actor));
         self.calibrating = Some(Calibrating::new(actor, uid, self.still, timeout, reply));
         None
     }
@@ -449,7 +482,7 @@ impl Capture {
             .set(actor, ActorEntry { calibration: cal, ms, uid })
             .map_err(|e| ProtoError::internal(format!("writing the actors' calibrations: {e}")))?;
         self.idle_std = Some((actor.to_string(), self.standardizer(cal)));
-        tracing::info!("actor {actor} calibrated");
+        tracing::info!("actor {} calibrated", escaped(actor));
         let mut cutting = None;
         let cfg = self.pipeline_cfg();
         let store = self.setup.store.clone();
@@ -551,6 +584,7 @@ mod tests {
             events,
             link: Arc::new(LinkStats::default()),
             catalog,
+            supervisor: super::super::supervise::channel().0,
         };
         let (tx, frames) = crossbeam_channel::bounded(1024);
         let (handle, thread) = spawn(setup, frames).unwrap();

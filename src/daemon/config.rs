@@ -57,8 +57,8 @@ pub struct Config {
 pub struct DaemonConfig {
     /// Directory of `control.sock` and `query.sock` (mode 0750).
     pub run_dir: PathBuf,
-    /// Group of the run directory and the sockets (mode 0660); empty: the daemon's own
-    /// primary group.
+    /// Group of the query socket (mode 0660) and of the run directory; empty: the daemon's
+    /// own primary group. Its members may query, not control.
     pub socket_group: String,
     /// The sled database directory (created if missing).
     pub db: PathBuf,
@@ -68,7 +68,19 @@ pub struct DaemonConfig {
     pub max_clients: usize,
     /// Log filter (tracing `EnvFilter` syntax); the `BUYOFU_LOG` variable overrides it.
     pub log: String,
+    /// Group of the control socket (mode 0660): the operators. Empty: the daemon's own
+    /// primary group. Checked by the kernel (the file's mode) and again by the daemon
+    /// (the peer's credentials).
+    pub control_group: String,
+    /// A connection that sends no request for this long is closed (a watcher never is).
+    pub idle_ms: u64,
+    /// Connections of the control socket beyond `max_clients`, kept for an operator's
+    /// next command: one that sends no request within [`RESERVED_IDLE`] is closed.
+    pub control_reserve: usize,
 }
+
+/// How long a connection in a reserved slot of the control socket may stay idle.
+pub const RESERVED_IDLE: Duration = Duration::from_secs(5);
 
 impl Default for DaemonConfig {
     fn default() -> Self {
@@ -79,6 +91,9 @@ impl Default for DaemonConfig {
             standard_model: PathBuf::new(),
             max_clients: 64,
             log: "info".into(),
+            control_group: "buyofu-ctl".into(),
+            idle_ms: 600_000,
+            control_reserve: 4,
         }
     }
 }
@@ -151,6 +166,9 @@ pub struct CaptureConfig {
     pub still_angle_deg: f32,
     /// `calibrate` fails when no still stretch came within this time.
     pub calibration_timeout_s: f64,
+    /// Named ranges of the open take waiting for frames still to come; a `name` beyond is
+    /// refused (`too_many_pending`).
+    pub max_pending_names: usize,
 }
 
 impl Default for CaptureConfig {
@@ -163,6 +181,7 @@ impl Default for CaptureConfig {
             still_position_m: 0.01,
             still_angle_deg: 2.0,
             calibration_timeout_s: 30.0,
+            max_pending_names: 256,
         }
     }
 }
@@ -325,6 +344,9 @@ impl Config {
         if d.max_clients == 0 {
             return bad("daemon.max_clients = 0: no client could connect".into());
         }
+        if d.idle_ms == 0 {
+            return bad("daemon.idle_ms = 0: every connection would be closed at once".into());
+        }
         if let Err(e) = tracing_subscriber::EnvFilter::try_new(&d.log) {
             return bad(format!("daemon.log = {:?}: {e}", d.log));
         }
@@ -388,6 +410,9 @@ impl Config {
                 "capture.calibration_timeout_s = {}: must be at least calibration_s",
                 c.calibration_timeout_s
             ));
+        }
+        if c.max_pending_names == 0 {
+            return bad("capture.max_pending_names = 0: no range could be named ahead of its frames".into());
         }
         let w = &self.watch;
         if w.queue == 0 {

@@ -9,6 +9,7 @@ use super::event::{CaptureHandle, Done, Op, Status};
 use super::json;
 use super::naming;
 use super::protocol::{CmdResult, ProtoError, Reply};
+use crate::escape::escaped;
 use crate::fields;
 use crate::key::KeyParams;
 use crate::store::{MotionId, StoreError, TakeId};
@@ -115,7 +116,7 @@ fn name(c: &Call<'_>) -> CmdResult {
         let rec =
             store.motion(id).map_err(ProtoError::from)?.ok_or_else(|| ProtoError::from(StoreError::NoMotion(id)))?;
         c.ctx.catalog.committed(&[rec]);
-        tracing::info!("motion {id} named {name:?} by uid {:?}", c.uid);
+        tracing::debug!("motion {id} named \"{}\" by uid {:?}", escaped(&name), c.uid);
         return Ok(Reply::ack(
             "name",
             fields! {
@@ -170,7 +171,7 @@ fn name(c: &Call<'_>) -> CmdResult {
     } else {
         render("name", done, c)
     };
-    tracing::info!("take {take} frames {from}..{to} named {name:?} by uid {:?}", c.uid);
+    tracing::debug!("take {take} frames {from}..{to} named \"{}\" by uid {:?}", escaped(&name), c.uid);
     Ok(reply)
 }
 

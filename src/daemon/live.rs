@@ -75,6 +75,16 @@ impl LiveTake {
         self.ingest.next_seq()
     }
 
+    /// Named ranges waiting for their frames (0 when not cutting).
+    pub fn pending_names(&self) -> usize {
+        self.ingest.pending_names().unwrap_or(0)
+    }
+
+    /// The longest range keyed live, in frames (the pipeline's history).
+    pub fn history_frames(&self) -> Option<u64> {
+        self.ingest.history_frames()
+    }
+
     /// The standardized form of the last frame, when cutting.
     pub fn last_standardized(&self) -> Option<&StdFrame> {
         self.ingest.last_standardized()

@@ -18,7 +18,9 @@
 //!   commands; [`search`]: the search commands; [`naming`]: naming stored frames;
 //!   [`watch`]: pushed events; [`json`]: the objects' shapes.
 //! - [`server`]: connections and command dispatch; [`sockets`]: run directory and socket
-//!   files, modes and group, stale and live sockets, socket activation.
+//!   files, modes and groups, stale and live sockets, socket activation; [`peer`]: the
+//!   peer's credentials against the socket's group; [`dirs`]: the daemon's directories
+//!   are its own; [`supervise`]: a dead pipeline thread or link ends the daemon.
 
 pub mod actors;
 pub mod calibration;
@@ -27,16 +29,19 @@ pub mod capture;
 pub mod catalog;
 pub mod config;
 pub mod control;
+pub mod dirs;
 pub mod event;
 pub mod json;
 pub mod live;
 pub mod meter;
 pub mod naming;
+pub mod peer;
 pub mod protocol;
 pub mod query;
 pub mod search;
 pub mod server;
 pub mod sockets;
+pub mod supervise;
 pub mod watch;
 
 use anyhow::Context;
@@ -49,14 +54,16 @@ use std::sync::{Arc, RwLock};
 /// the environment).
 pub fn run(config: Config) -> anyhow::Result<()> {
     config.validate()?;
+    dirs::set_umask();
     let activated = sockets::take_activated()?;
-    let gid = sockets::group_gid(&config.daemon.socket_group)?;
+    let gid = sockets::group_gid(&config.daemon.socket_group).context("daemon.socket_group")?;
+    let control_gid = sockets::group_gid(&config.daemon.control_group).context("daemon.control_group")?;
     let model = config.standard_model()?;
     let sites = config.site_map()?;
 
     // The database first: its lock keeps a second daemon off it.
     let db = &config.daemon.db;
-    std::fs::create_dir_all(db).with_context(|| format!("creating the database directory {}", db.display()))?;
+    dirs::prepare_db_dir(db)?;
     let opts = crate::store::StoreOptions { block_frames: config.capture.block_frames };
     let store = crate::store::Store::open_with(db, opts)?;
     for t in store.recovered() {
@@ -81,7 +88,7 @@ pub fn run(config: Config) -> anyhow::Result<()> {
     }
 
     // The sockets, before the device is touched: a refused start leaves it alone.
-    let (control_l, query_l, bound) = listeners(&config, activated, gid)?;
+    let (control_l, query_l, bound) = listeners(&config, activated, control_gid, gid)?;
 
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -103,13 +110,14 @@ pub fn run(config: Config) -> anyhow::Result<()> {
 fn listeners(
     config: &Config,
     activated: sockets::Activated,
+    control_gid: Option<u32>,
     gid: Option<u32>,
 ) -> anyhow::Result<(std::os::unix::net::UnixListener, std::os::unix::net::UnixListener, Vec<PathBuf>)> {
     let mut bound = Vec::new();
     if activated.control.is_none() || activated.query.is_none() {
         sockets::prepare_run_dir(&config.daemon.run_dir, gid)?;
     }
-    let mut take = |l: Option<std::os::unix::net::UnixListener>, path: PathBuf| -> anyhow::Result<_> {
+    let mut take = |l: Option<std::os::unix::net::UnixListener>, path: PathBuf, gid| -> anyhow::Result<_> {
         match l {
             Some(l) => {
                 tracing::info!("{}: socket-activated", path.display());
@@ -122,8 +130,8 @@ fn listeners(
             }
         }
     };
-    let both = take(activated.control, config.control_socket())
-        .and_then(|control| take(activated.query, config.query_socket()).map(|query| (control, query)));
+    let both = take(activated.control, config.control_socket(), control_gid)
+        .and_then(|control| take(activated.query, config.query_socket(), gid).map(|query| (control, query)));
     match both {
         Ok((c, q)) => Ok((c, q, bound)),
         Err(e) => {
@@ -160,6 +168,7 @@ async fn serve(
     };
     let catalog = Arc::new(catalog);
     let (tx, rx) = crossbeam_channel::bounded(config.capture.queue);
+    let (supervisor, mut deaths) = supervise::channel();
     let link = crate::link::spawn(config.link(), tx)?;
     let (events, _) = tokio::sync::broadcast::channel(config.watch.queue);
     let pipeline = Arc::new(RwLock::new(pipeline));
@@ -172,6 +181,7 @@ async fn serve(
         events: events.clone(),
         link: link.stats.clone(),
         catalog: catalog.clone(),
+        supervisor,
     };
     let (capture, thread) = capture::spawn(setup, rx).context("starting the pipeline thread")?;
     let ctx = Arc::new(call::Ctx {
@@ -202,11 +212,16 @@ async fn serve(
         config.tracker.protocol
     );
     sockets::notify("READY=1");
-    let why = tokio::select! {
-        _ = term.recv() => "SIGTERM",
-        _ = int.recv() => "SIGINT",
+    let (why, death) = tokio::select! {
+        _ = term.recv() => ("SIGTERM".to_string(), None),
+        _ = int.recv() => ("SIGINT".to_string(), None),
+        d = deaths.next() => (d.to_string(), Some(d)),
     };
-    tracing::info!("{why}: closing the open take and stopping");
+    if death.is_some() {
+        tracing::error!("{why}: closing the open take and stopping, with a failure status (for a restart)");
+    } else {
+        tracing::info!("{why}: closing the open take and stopping");
+    }
     sockets::notify("STOPPING=1");
     capture.shared.stopping.store(true, std::sync::atomic::Ordering::Relaxed);
     let _ = stop_tx.send(true);
@@ -228,8 +243,14 @@ async fn serve(
     drop(ctx);
     drop(capture);
     let _ = tokio::task::spawn_blocking(move || thread.join()).await;
-    if let Err(e) = link.stop().await {
-        tracing::warn!("stopping the link: {e}");
+    let link_end = link.stop().await;
+    match (death, link_end) {
+        (None, Err(e)) => tracing::warn!("stopping the link: {e}"),
+        (Some(d), end) => {
+            let detail = end.err().map(|e| format!(": {e}")).unwrap_or_default();
+            anyhow::bail!("{d}{detail}; the daemon stopped (exit status 1, so that systemd restarts it)");
+        }
+        (None, Ok(())) => {}
     }
     tracing::info!("stopped");
     Ok(())

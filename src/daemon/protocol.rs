@@ -75,6 +75,17 @@ pub enum Code {
     TooLarge,
     /// A fault of the daemon or its database (the message says which).
     Internal,
+    /// The peer's credentials are not those the socket is for (its group, the daemon's
+    /// user or root); the connection is closed.
+    NotPermitted,
+    /// The open take has `capture.max_pending_names` named ranges waiting for their frames.
+    TooManyPending,
+    /// A named range reaching frames still to come is longer than the live history
+    /// (`pipeline.history_s`): name it once its last frame has come (it is then cut from
+    /// the stored frames).
+    BeyondHistory,
+    /// No request came for `daemon.idle_ms`; the connection is closed.
+    Idle,
 }
 
 impl Code {
@@ -101,11 +112,15 @@ impl Code {
             Code::NoSharedRanges => "no_shared_ranges",
             Code::TooLarge => "too_large",
             Code::Internal => "internal",
+            Code::NotPermitted => "not_permitted",
+            Code::TooManyPending => "too_many_pending",
+            Code::BeyondHistory => "beyond_history",
+            Code::Idle => "idle",
         }
     }
 
     /// Every code (for the documentation test).
-    pub const ALL: [Code; 21] = [
+    pub const ALL: [Code; 25] = [
         Code::LineTooLong,
         Code::BadJson,
         Code::NotObject,
@@ -127,6 +142,10 @@ impl Code {
         Code::NotTaught,
         Code::TooLarge,
         Code::Internal,
+        Code::NotPermitted,
+        Code::TooManyPending,
+        Code::BeyondHistory,
+        Code::Idle,
     ];
 }
 

@@ -7,12 +7,17 @@
 //! may push intermediate objects (`rekey`'s `PROGRESS`) before its reply. On the query
 //! socket a connection may also `watch`: then pushed events are interleaved with replies.
 //! Every write has a deadline (`watch.stuck_ms`): a client that does not read is
-//! disconnected, so no client holds anything up.
+//! disconnected, so no client holds anything up. A connection is first checked against
+//! its socket's group ([`super::peer`]); one that sends no request for `daemon.idle_ms`
+//! (not watching) is closed; the control socket keeps `control_reserve` slots beyond
+//! `max_clients` for an operator's next command, so idle clients cannot lock operators out.
 //!
 //! Command tables are built by [`super::control::commands`] and [`super::query::commands`];
 //! further modules add theirs to them (see those functions).
 
 use super::call::{Call, Commands, Ctx, Socket};
+use super::config::RESERVED_IDLE;
+use super::peer::{Gate, Peer};
 use super::event::Event;
 use super::protocol::{self, CmdResult, Code, ProtoError, ReadLine, Reply, Request};
 use super::watch::Watcher;
@@ -68,6 +73,16 @@ pub async fn serve(
     mut shutdown: watch::Receiver<bool>,
 ) {
     let clients = Arc::new(AtomicUsize::new(0));
+    let d = &ctx.config.daemon;
+    let group = match socket {
+        Socket::Control => &d.control_group,
+        Socket::Query => &d.socket_group,
+    };
+    // Resolved once before the daemon started serving; should it fail now, no group is let in.
+    let gate = Arc::new(Gate::new(group).unwrap_or_else(|e| {
+        tracing::error!("{} socket: {e}: only the daemon's user and root are let in", socket.name());
+        Gate { gid: u32::MAX, group: group.clone() }
+    }));
     loop {
         tokio::select! {
             r = listener.accept() => match r {
@@ -78,6 +93,7 @@ pub async fn serve(
                         socket,
                         shutdown: shutdown.clone(),
                         clients: clients.clone(),
+                        gate: gate.clone(),
                     };
                     tokio::spawn(conn.run(stream));
                 }
@@ -113,6 +129,7 @@ struct Conn {
     socket: Socket,
     shutdown: watch::Receiver<bool>,
     clients: Arc<AtomicUsize>,
+    gate: Arc<Gate>,
 }
 
 /// Decrements the client count when the connection ends.
@@ -128,25 +145,51 @@ impl Drop for Counted {
 enum Step {
     Line(std::io::Result<ReadLine>),
     Event(Result<Event, broadcast::error::RecvError>),
+    Idle,
     Stop,
 }
 
 impl Conn {
+    /// The idle limit of the `n`th connection, or `None` when there is no room for it. The
+    /// control socket's reserved slots (beyond `max_clients`) are for a command now.
+    fn admit(&self, n: usize) -> Option<Duration> {
+        let d = &self.ctx.config.daemon;
+        let idle = Duration::from_millis(d.idle_ms);
+        let reserve = if self.socket == Socket::Control { d.control_reserve } else { 0 };
+        if n <= d.max_clients {
+            Some(idle)
+        } else if n <= d.max_clients + reserve {
+            Some(idle.min(RESERVED_IDLE))
+        } else {
+            None
+        }
+    }
+
     async fn run(mut self, stream: UnixStream) {
         let _counted = Counted(self.clients.clone());
         let n = self.clients.fetch_add(1, Ordering::Relaxed) + 1;
-        let uid = stream.peer_cred().ok().map(|c| c.uid());
         let fd = stream.as_raw_fd();
+        let peer = Peer::of(fd);
+        let uid = peer.as_ref().ok().map(|p| p.uid);
         let (rd, wr) = stream.into_split();
         let mut out = Out { wr, stuck: Duration::from_millis(self.ctx.config.watch.stuck_ms) };
-        if n > self.ctx.config.daemon.max_clients {
+        let refused = match &peer {
+            Ok(p) => self.gate.refuse(p, self.socket.name()),
+            Err(e) => Some(format!("the peer's credentials cannot be read ({e})")),
+        };
+        if let Some(why) = refused {
+            tracing::warn!("{} socket: connection refused: {why}", self.socket.name());
+            let _ = out.send(&protocol::error_line(None, &ProtoError::new(Code::NotPermitted, why))).await;
+            return;
+        }
+        let Some(idle) = self.admit(n) else {
             let e = ProtoError::new(
                 Code::Busy,
                 format!("{} clients are connected to the {} socket, the most allowed", n - 1, self.socket.name()),
             );
             let _ = out.send(&protocol::error_line(None, &e)).await;
             return;
-        }
+        };
         tracing::debug!("{} socket: client uid {uid:?} connected", self.socket.name());
         if out.send(&protocol::version_line(self.socket.name())).await.is_err() {
             return;
@@ -155,16 +198,29 @@ impl Conn {
         let mut buf = Vec::with_capacity(1024);
         let mut watcher: Option<Watcher> = None;
         let mut text = String::with_capacity(4096);
+        let idle_at = tokio::time::sleep(idle);
+        tokio::pin!(idle_at);
         loop {
             let step = tokio::select! {
                 biased;
                 _ = self.shutdown.changed() => Step::Stop,
                 r = protocol::read_line(&mut rd, &mut buf) => Step::Line(r),
                 ev = async { watcher.as_mut().expect("guarded").recv().await }, if watcher.is_some() => Step::Event(ev),
+                _ = &mut idle_at, if watcher.is_none() => Step::Idle,
             };
             let ok = match step {
                 Step::Stop => false,
+                Step::Idle => {
+                    let e = ProtoError::new(
+                        Code::Idle,
+                        format!("no request for {} s: closing the connection (daemon.idle_ms)", idle.as_secs_f64()),
+                    );
+                    tracing::debug!("{} socket: client uid {uid:?} idle: closed", self.socket.name());
+                    let _ = out.send(&protocol::error_line(None, &e)).await;
+                    false
+                }
                 Step::Line(Ok(ReadLine::Line)) => {
+                    idle_at.as_mut().reset(tokio::time::Instant::now() + idle);
                     let ok = if buf.iter().all(|b| b.is_ascii_whitespace()) {
                         true
                     } else {

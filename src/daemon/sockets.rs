@@ -1,21 +1,23 @@
-//! The sockets on disk: the run directory (mode 0750), the socket files (mode 0660, group
-//! from the configuration), a stale socket from a crash replaced and a live daemon on the
-//! path refused; or, under systemd, sockets handed over by socket activation
-//! (`LISTEN_PID`, `LISTEN_FDS`, `LISTEN_FDNAMES` with the names `control` and `query`).
-//! Access control is the file system's: only the owner and the group may connect. Each
-//! connection's peer uid (SO_PEERCRED) is recorded with what it does.
+//! The sockets on disk: the run directory (mode 0751, the daemon's own: see
+//! [`super::dirs`]), the socket files (mode 0660, each with its group from the
+//! configuration), a stale socket from a crash replaced and a live daemon on the path
+//! refused; or, under systemd, sockets handed over by socket activation (`LISTEN_PID`,
+//! `LISTEN_FDS`, `LISTEN_FDNAMES` with the names `control` and `query`). The file system
+//! decides first who may connect (the owner and the socket's group); [`super::peer`]
+//! checks the peer's credentials again.
 
 use std::ffi::CString;
 use std::io;
 use std::os::fd::{FromRawFd, RawFd};
-use std::os::unix::fs::{FileTypeExt, MetadataExt, PermissionsExt};
+use std::os::unix::fs::{FileTypeExt, PermissionsExt};
 use std::os::unix::net::{UnixDatagram, UnixListener, UnixStream};
 use std::path::{Path, PathBuf};
 
 /// Socket file mode: owner and group read and write (connecting needs write).
 pub const SOCKET_MODE: u32 = 0o660;
-/// Run directory mode: owner all, group enter and list.
-pub const RUN_DIR_MODE: u32 = 0o750;
+/// Run directory mode: owner all, group enter and list, others enter only. The two sockets
+/// have different groups, so both must reach them; their own modes decide who connects.
+pub const RUN_DIR_MODE: u32 = 0o751;
 /// The first descriptor systemd passes.
 const SD_LISTEN_FDS_START: RawFd = 3;
 
@@ -25,11 +27,11 @@ pub enum SocketError {
     Live { path: PathBuf },
     #[error("{path} exists and is not a socket: not touching it")]
     NotSocket { path: PathBuf },
-    #[error("run directory {path}: {msg}")]
-    RunDir { path: PathBuf, msg: String },
+    #[error(transparent)]
+    Dir(#[from] super::dirs::DirError),
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: io::Error },
-    #[error("group {0:?} does not exist: create it (see config/buyofu.sysusers) or set daemon.socket_group = \"\" for the daemon's own group")]
+    #[error("group {0:?} does not exist: create it (see config/buyofu.sysusers) or set it to \"\" for the daemon's own group")]
     NoGroup(String),
     #[error("socket activation: {0}")]
     Activation(String),
@@ -67,33 +69,12 @@ fn chown(path: &Path, gid: Option<u32>) -> io::Result<()> {
     }
 }
 
-/// Creates the run directory (mode 0750, group `gid`), or brings one of ours to that
-/// mode. A world-writable directory (like /tmp) is refused: sockets need one of their own.
+/// Creates the run directory (mode 0751, group `gid`), or brings one of ours to that
+/// mode. One that belongs to another user, or that others may write in (like /tmp), is
+/// refused: the sockets need a directory only the daemon controls.
 pub fn prepare_run_dir(dir: &Path, gid: Option<u32>) -> Result<(), SocketError> {
-    let rd = |msg: String| SocketError::RunDir { path: dir.to_path_buf(), msg };
     match std::fs::symlink_metadata(dir) {
-        Ok(md) => {
-            if !md.is_dir() {
-                return Err(rd("exists and is not a directory".into()));
-            }
-            if md.mode() & 0o002 != 0 || md.mode() & 0o1000 != 0 {
-                return Err(rd(format!(
-                    "is world-writable (mode {:04o}, like /tmp): give the sockets a directory of their own, e.g. {}",
-                    md.mode() & 0o7777,
-                    dir.join("buyofu").display()
-                )));
-            }
-            // SAFETY: geteuid has no preconditions.
-            if md.uid() != unsafe { libc::geteuid() } {
-                tracing::warn!(
-                    "run directory {} belongs to uid {}: its mode ({:04o}) is left as it is",
-                    dir.display(),
-                    md.uid(),
-                    md.mode() & 0o7777
-                );
-                return Ok(());
-            }
-        }
+        Ok(md) => super::dirs::check_own("run directory", dir, &md)?,
         Err(e) if e.kind() == io::ErrorKind::NotFound => {
             std::fs::create_dir_all(dir).map_err(io_err(dir))?;
         }
@@ -233,6 +214,7 @@ pub fn notify(state: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::os::unix::fs::MetadataExt;
 
     #[test]
     fn sockets_and_run_dir_get_their_modes_and_stale_ones_are_replaced() {
@@ -251,7 +233,7 @@ mod tests {
         std::fs::write(run.join("file"), b"x").unwrap();
         assert!(matches!(bind(&run.join("file"), None), Err(SocketError::NotSocket { .. })));
         let e = prepare_run_dir(Path::new("/tmp"), None).unwrap_err().to_string();
-        assert!(e.contains("world-writable"), "{e}");
+        assert!(e.contains("writable by others") && e.contains("run directory"), "{e}");
         assert!(matches!(group_gid("no-such-group-buyofu"), Err(SocketError::NoGroup(_))));
         assert_eq!(group_gid("").unwrap(), None);
         assert_eq!(group_gid("0").unwrap(), Some(0));

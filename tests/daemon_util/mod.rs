@@ -54,11 +54,24 @@ pub struct RigOptions {
     pub pace: Pace,
     /// `[daemon] socket_group`.
     pub group: &'static str,
+    /// `[daemon] control_group`.
+    pub control_group: &'static str,
+    /// More settings, each `(section, "key = value")`, put into the sections the rig writes
+    /// (`daemon`, `tracker`, `capture`, `pipeline`).
+    pub settings: &'static [(&'static str, &'static str)],
 }
 
 impl Default for RigOptions {
     fn default() -> Self {
-        RigOptions { still_s: 4.0, extra: String::new(), boundaries: "supplied", pace: Pace::Max, group: "" }
+        RigOptions {
+            still_s: 4.0,
+            extra: String::new(),
+            boundaries: "supplied",
+            pace: Pace::Max,
+            group: "",
+            control_group: "",
+            settings: &[],
+        }
     }
 }
 
@@ -104,7 +117,8 @@ impl Rig {
         let tty = dir.path().join("tty");
         let config = dir.path().join("buyofu.toml");
         let text = format!(
-            "[daemon]\nrun_dir = {run:?}\ndb = {db:?}\nsocket_group = {group:?}\nlog = \"info,sled=warn\"\n\n\
+            "[daemon]\nrun_dir = {run:?}\ndb = {db:?}\nsocket_group = {group:?}\ncontrol_group = {control:?}\n\
+             log = \"info,sled=warn\"\n\n\
              [tracker]\nport = {tty:?}\nfast_startup = true\nwatchdog_ms = 1000\nbackoff_max_ms = 300\n\n\
              [capture]\ncalibration_timeout_s = 10.0\n\n\
              [pipeline]\nboundaries = {b:?}\n\n{extra}\n",
@@ -112,9 +126,16 @@ impl Rig {
             db = db.display().to_string(),
             tty = tty.display().to_string(),
             group = opts.group,
+            control = opts.control_group,
             b = opts.boundaries,
             extra = opts.extra,
         );
+        let mut text = text;
+        for (section, line) in opts.settings {
+            let head = format!("[{section}]\n");
+            assert!(text.contains(&head), "the rig writes no [{section}]");
+            text = text.replacen(&head, &format!("{head}{line}\n"), 1);
+        }
         std::fs::write(&config, text).expect("config");
         let log = dir.path().join("buyofud.log");
         Rig { dir, sim: None, daemon: None, config, run_dir, db, tty, log, starts: 0 }
@@ -272,6 +293,14 @@ impl Client {
         c.version = c.line().expect("VERSION greeting");
         assert_eq!(c.version["class"], "VERSION", "{}", c.version);
         c
+    }
+
+    /// A client on a connection whose greeting (`VERSION`) was read already.
+    pub fn on_greeted(s: UnixStream, greeting: &str) -> Client {
+        s.set_read_timeout(Some(Duration::from_secs(30))).expect("timeout");
+        let writer = s.try_clone().expect("clone");
+        let version = serde_json::from_str(greeting).expect("VERSION greeting");
+        Client { reader: BufReader::new(s), writer, version, pushes: VecDeque::new(), next_id: 1000 }
     }
 
     /// Reads one line as JSON; `None` at end of stream.

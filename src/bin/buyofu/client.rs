@@ -5,6 +5,7 @@
 //! can tell "no daemon" from "the daemon said no" (`buyofu --help` lists the codes).
 
 use buyofu::daemon::config::{Config, CONTROL_SOCKET, QUERY_SOCKET};
+use buyofu::escape::escaped;
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::fs::MetadataExt;
@@ -238,8 +239,9 @@ impl Client {
 
 fn refused(v: &Value) -> ClientError {
     ClientError::Refused {
-        code: v["code"].as_str().unwrap_or("error").to_string(),
-        message: v["message"].as_str().map_or_else(|| v.to_string(), str::to_string),
+        code: escaped(v["code"].as_str().unwrap_or("error")).to_string(),
+        // The message may quote a client's name: escaped for the terminal.
+        message: v["message"].as_str().map_or_else(|| v.to_string(), |m| escaped(m).to_string()),
     }
 }
 

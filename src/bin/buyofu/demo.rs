@@ -278,7 +278,7 @@ fn demo(a: &Args, scene: &mut Scene, sim_bin: &Path, daemon_bin: &Path, started:
 
     let config = dir.join("buyofu.toml");
     let text = format!(
-        "[daemon]\nrun_dir = {run:?}\ndb = {db:?}\nlog = \"info,sled=warn\"\n\n\
+        "[daemon]\nrun_dir = {run:?}\ndb = {db:?}\ncontrol_group = \"\"\nlog = \"info,sled=warn\"\n\n\
          [tracker]\nport = {tty:?}\nfast_startup = true\nwatchdog_ms = 1000\nbackoff_max_ms = 200\n\n\
          [capture]\ncalibration_timeout_s = 10.0\n\n[pipeline]\nboundaries = \"detected\"\n{key}",
         run = run_dir.display().to_string(),

@@ -30,7 +30,7 @@ fn pairs(v: &Value) -> String {
 pub fn ack(v: &Value) {
     println!("{}: {}", v["cmd"].as_str().unwrap_or("ok"), pairs(v));
     if let Some(w) = v["warning"].as_str() {
-        eprintln!("warning: {w}");
+        eprintln!("warning: {}", buyofu::escape::escaped(w));
     }
 }
 
@@ -88,7 +88,7 @@ pub fn motions<'a>(list: impl IntoIterator<Item = &'a Value>) -> usize {
 pub fn motion(v: &Value) {
     motions([&v["motion"]]);
     for h in v["history"].as_array().into_iter().flatten() {
-        println!("named {:?} by uid {} at {}", h["name"].as_str().unwrap_or(""), cell(&h["uid"]), cell(&h["time"]));
+        println!("named \"{}\" by uid {} at {}", cell(&h["name"]), cell(&h["uid"]), cell(&h["time"]));
     }
     if let Some(frames) = v["frames"].as_array() {
         println!("{} frames ({})", frames.len(), cell(&v["kind"]));
@@ -182,7 +182,7 @@ pub fn search(v: &Value) {
     let like = v.get("like").filter(|l| !l.is_null()).map(|l| format!(" like motion {}", cell(l))).unwrap_or_default();
     println!(
         "search {}{} part={} mode={}",
-        v["name"].as_str().map_or("-".into(), |n| format!("{n:?}")),
+        v["name"].as_str().map_or("-".into(), |n| format!("\"{}\"", buyofu::escape::escaped(n))),
         like,
         cell(&v["part"]),
         cell(&v["mode"])

@@ -67,7 +67,8 @@ impl Table {
 pub fn cell(v: &Value) -> String {
     match v {
         Value::Null => "-".into(),
-        Value::String(s) => s.clone(),
+        // Names, actors and labels come from clients: escaped for the terminal.
+        Value::String(s) => buyofu::escape::escaped(s).to_string(),
         Value::Bool(b) => if *b { "yes" } else { "no" }.into(),
         Value::Number(n) => match n.as_f64() {
             Some(f) if n.is_f64() => format!("{f:.3}"),
