@@ -110,3 +110,37 @@ fn sigterm_closes_the_open_take_cleanly() {
         .collect();
     assert_eq!(ends.iter().filter(|&&(s, e)| s == mark && e == frames).count(), 5, "{motions}");
 }
+
+#[test]
+fn a_link_that_dies_ends_the_daemon_with_a_failure_status_saying_why() {
+    // A real fault: the raw byte log cannot be written, so the link task ends at once; the
+    // pipeline thread sees its frame channel close. Serving on would help no one: systemd's
+    // Restart=on-failure needs a failure status.
+    let rig = Rig::prepare(&RigOptions {
+        settings: &[("tracker", "raw_log = \"/nonexistent-buyofu-dir/raw.log\"")],
+        ..RigOptions::default()
+    });
+    let mut child = rig
+        .command()
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(&rig.log).unwrap())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("buyofud serves on without its link:\n{}", rig.log_text());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let log = std::fs::read_to_string(&rig.log).unwrap();
+    assert_eq!(status.code(), Some(1), "{log}");
+    assert!(log.contains("the link ended") && log.contains("/nonexistent-buyofu-dir/raw.log"), "{log}");
+    assert!(log.contains("so that systemd restarts it"), "{log}");
+    assert!(!rig.control_path().exists(), "the sockets it bound are removed");
+}

@@ -159,7 +159,12 @@ fn a_run_or_database_directory_another_user_created_refuses_the_start() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{err}");
         assert!(err.contains(what) && err.contains("belongs to uid 65534"), "{err}");
-        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "the refused daemon put something in {}", dir.display());
+        assert_eq!(
+            std::fs::read_dir(&dir).unwrap().count(),
+            0,
+            "the refused daemon put something in {}",
+            dir.display()
+        );
     }
     // Others may write in it (and own it or not): refused too.
     let open = rig.dir.path().join("open");

@@ -17,8 +17,8 @@ use super::event::{
 };
 use super::live::LiveTake;
 use super::meter::Meter;
-use super::supervise::Reporter;
 use super::protocol::{Code, ProtoError};
+use super::supervise::Reporter;
 use crate::escape::escaped;
 use crate::frame::Frame;
 use crate::link::{DeviceNotice, LinkEvent, LinkStats};
@@ -83,7 +83,8 @@ pub fn spawn(
         out: Vec::with_capacity(16),
     };
     let supervisor = c.setup.supervisor.clone();
-    let thread = super::supervise::thread("buyofud-capture", "pipeline thread", supervisor, move || c.run(frames, cmds))?;
+    let thread =
+        super::supervise::thread("buyofud-capture", "pipeline thread", supervisor, move || c.run(frames, cmds))?;
     Ok((handle, thread))
 }
 

@@ -491,6 +491,10 @@ mod tests {
         let c = Config::parse("[search]\nreject = 1.5\n", "x.toml").unwrap();
         assert_eq!(c.search.nearest(), crate::search::Mode::Nearest { reject: 1.5 });
         assert!(Config::parse("[search]\nrejct = 1.5\n", "x.toml").is_err());
+        let c = Config::parse("[daemon]\nidle_ms = 0\n", "x.toml").unwrap();
+        assert!(c.validate().unwrap_err().to_string().contains("daemon.idle_ms"));
+        let c = Config::parse("[capture]\nmax_pending_names = 0\n", "x.toml").unwrap();
+        assert!(c.validate().unwrap_err().to_string().contains("capture.max_pending_names"));
     }
 
     #[test]

@@ -17,8 +17,8 @@
 
 use super::call::{Call, Commands, Ctx, Socket};
 use super::config::RESERVED_IDLE;
-use super::peer::{Gate, Peer};
 use super::event::Event;
+use super::peer::{Gate, Peer};
 use super::protocol::{self, CmdResult, Code, ProtoError, ReadLine, Reply, Request};
 use super::watch::Watcher;
 use std::os::fd::AsRawFd;
