@@ -173,6 +173,13 @@ impl Ingest {
         self.cutter.as_ref().map(|c| c.namers.len())
     }
 
+    /// The supplied names whose range has fewer than 2 frames before `end`: ending the
+    /// take at `end` cannot cut them. (from, to, name) in take seqs.
+    pub fn names_without_frames(&self, end: u64) -> Vec<(u64, u64, String)> {
+        let Some(c) = &self.cutter else { return Vec::new() };
+        c.namers.iter().filter(|n| n.start.saturating_add(2) > end).map(|n| (n.start, n.end, n.name.clone())).collect()
+    }
+
     /// The longest range the pipeline keys from its history (None: not cutting).
     pub fn history_frames(&self) -> Option<u64> {
         self.cutter.as_ref().map(|c| c.pipeline.history_frames())

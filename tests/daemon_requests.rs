@@ -2,7 +2,8 @@
 //! is refused up front when it is longer than the live history (and cut from the stored
 //! frames when named again once they have come), pending names are limited, and what a
 //! client wrote (actors, names) reaches the daemon's log and the `buyofu` command's output
-//! escaped, never as a forged line or a terminal escape; naming is not logged at INFO.
+//! escaped, never as a forged line or a terminal escape; naming is not logged at INFO. A
+//! name for frames the take never got is listed by `take.stop`, not silently lost.
 
 mod daemon_util;
 
@@ -68,7 +69,11 @@ fn names_beyond_the_history_or_the_pending_limit_are_refused_and_client_text_is_
     let r = c.ok(name(f, f + 90, "Gedan Barai"));
     assert_eq!((r["pending"].clone(), r["motions"].as_array().unwrap().len()), (json!(false), 5), "{r}");
     wait_frames(&mut c, now + 36);
-    c.ok(json!({"cmd": "take.stop"}));
+    // A name for frames the take never gets: acknowledged pending, then listed at take.stop.
+    let later = frames(&mut c) + 300;
+    c.ok(name(later, later + 30, "Gedan Barai > Age Uke"));
+    let stop = c.ok(json!({"cmd": "take.stop"}));
+    assert_eq!(stop["unnamed"], json!([{"frames": [later, later + 30], "name": "Gedan Barai > Age Uke"}]), "{stop}");
     let ms = q.ok(json!({"cmd": "motions", "take": take, "limit": 1000}));
     let named = |n: &str| ms["motions"].as_array().unwrap().iter().filter(|m| m["name"] == n).count();
     assert_eq!((named("Age Uke"), named("Gedan Barai"), named("Chudan Tsuki")), (15, 5, 5), "{ms}");
@@ -85,7 +90,7 @@ fn names_beyond_the_history_or_the_pending_limit_are_refused_and_client_text_is_
     assert!(!log.lines().any(|l| l.starts_with("2026-12-17T00:00:00.000000Z")), "a forged line: {log}");
     assert!(!log.contains("\u{1b}[2J") && !log.contains("\u{1b}]0;"), "a raw escape in the log");
     // Naming is routine: not one INFO line for the seven names above.
-    assert!(!log.contains("named"), "{log}");
+    assert!(!log.lines().any(|l| l.contains("INFO") && l.contains(" named ")), "{log}");
     for (args, want) in [
         (vec!["takes"], "A2\\n2026-12-17T00:00:00.000000Z"),
         (vec!["motions", "--take", "1"], "Age\\u{1b}]0;owned\\u{7} Uke"),

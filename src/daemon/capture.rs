@@ -328,6 +328,10 @@ impl Capture {
         self.shared.open_take.store(0, Ordering::Release);
         let id = t.id;
         let motions = t.motions;
+        let unnamed = t.names_without_frames();
+        for (from, to, name) in &unnamed {
+            tracing::warn!("take {id} ends before frames {from}..{to} named \"{}\": not stored", escaped(name));
+        }
         let store = self.setup.store.clone();
         let rec = t.finish(&store, &mut self.out);
         self.publish_motions();
@@ -347,6 +351,7 @@ impl Capture {
             motions,
             gaps: rec.gaps.len(),
             stopped_ms: rec.stopped_ms,
+            unnamed,
         }))
     }
 

@@ -253,6 +253,7 @@ fn render(cmd: &str, done: Done, c: &Call<'_>) -> Reply {
             fields! {
                 "take" => t.take.0, "state" => t.state.name(), "frames" => t.frames, "motions" => t.motions,
                 "gaps" => t.gaps, "stopped" => t.stopped_ms.map(ms),
+                "unnamed" => t.unnamed.iter().map(|(f, to, n)| json!({"frames": [f, to], "name": n})).collect::<Vec<_>>(),
             },
         ),
         Done::Discarded { take, state, frames } => {

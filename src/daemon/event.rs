@@ -176,6 +176,8 @@ pub struct TakeStopped {
     pub motions: u64,
     pub gaps: usize,
     pub stopped_ms: Option<i64>,
+    /// Named ranges that waited for frames the take never got: (from, to, name).
+    pub unnamed: Vec<(u64, u64, String)>,
 }
 
 #[derive(Debug)]

@@ -147,6 +147,12 @@ impl LiveTake {
         Ok(Some((after, ms)))
     }
 
+    /// Named ranges still waiting whose frames never came (fewer than 2 of them): ending
+    /// the take now cannot cut them. (from, to, name).
+    pub fn names_without_frames(&self) -> Vec<(u64, u64, String)> {
+        self.ingest.names_without_frames(self.next_seq())
+    }
+
     /// Ends the take: pending boundaries and the motions in progress, every frame flushed,
     /// the take closed.
     pub fn finish(mut self, store: &Store, out: &mut Vec<MotionRecord>) -> Result<TakeRecord, IngestError> {

@@ -660,7 +660,12 @@ pub fn dictionary_rebuild(c: &Call<'_>) -> CmdResult {
     let entries: usize = Part::ALL.iter().map(|&p| dict.entries(p).count()).sum();
     let teachers: u64 = Part::ALL.iter().map(|&p| dict.teacher_count(p)).sum();
     for s in dict.skipped() {
-        tracing::warn!("dictionary.rebuild: motion {} left out: {}", s.id, s.reason);
+        // The reason may quote the motion's name, which a client wrote.
+        tracing::warn!(
+            "dictionary.rebuild: motion {} left out: {}",
+            s.id,
+            crate::escape::escaped(&s.reason.to_string())
+        );
     }
     tracing::info!("dictionary rebuilt by uid {:?}: {entries} entries from {teachers} teacher motions", c.uid);
     Ok(Reply::ack(
