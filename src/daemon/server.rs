@@ -220,13 +220,14 @@ impl Conn {
                     false
                 }
                 Step::Line(Ok(ReadLine::Line)) => {
-                    idle_at.as_mut().reset(tokio::time::Instant::now() + idle);
                     let ok = if buf.iter().all(|b| b.is_ascii_whitespace()) {
                         true
                     } else {
                         self.request(&buf, uid, fd, &mut out, &mut watcher).await
                     };
                     buf.clear();
+                    // Idle from the reply on: a long request (calibrate) is not idleness.
+                    idle_at.as_mut().reset(tokio::time::Instant::now() + idle);
                     ok
                 }
                 Step::Line(Ok(ReadLine::TooLong)) => {
