@@ -78,7 +78,8 @@ pub async fn serve(
         Socket::Control => &d.control_group,
         Socket::Query => &d.socket_group,
     };
-    // Resolved once before the daemon started serving; should it fail now, no group is let in.
+    // run() refused to start on a group that does not exist; should it have vanished since,
+    // no group is let in.
     let gate = Arc::new(Gate::new(group).unwrap_or_else(|e| {
         tracing::error!("{} socket: {e}: only the daemon's user and root are let in", socket.name());
         Gate { gid: u32::MAX, group: group.clone() }
