@@ -84,13 +84,23 @@ fn connect_as(uid: u32, gid: u32, socket: &Path, line: &str) -> String {
     as_peer(uid, gid, &[("BUYOFU_PEER_SOCKET", socket.to_str().unwrap()), ("BUYOFU_PEER_LINE", line)])
 }
 
-/// Whether this process can drop a child to uid 65534 (it must be root); says so if not.
+/// Whether this process can drop a child to uid 65534: it must be root, and the child must
+/// be able to run this test binary (every directory above it open to others). Says why not.
 fn can_drop_privileges() -> bool {
     // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 {
-        println!("skipping: dropping a child process to uid 65534 needs root (these tests run as uid {})", unsafe {
-            libc::geteuid()
-        });
+    let euid = unsafe { libc::geteuid() };
+    if euid != 0 {
+        println!("skipping: dropping a child process to uid 65534 needs root (these tests run as uid {euid})");
+        return false;
+    }
+    let exe = std::env::current_exe().unwrap();
+    let closed = exe.ancestors().skip(1).find(|d| std::fs::metadata(d).is_ok_and(|m| m.mode() & 0o001 == 0));
+    if let Some(d) = closed {
+        println!(
+            "skipping: uid 65534 cannot reach the test binary {} ({} is closed to others)",
+            exe.display(),
+            d.display()
+        );
         return false;
     }
     true
