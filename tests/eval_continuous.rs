@@ -42,3 +42,34 @@ fn continuous_takes_are_searched_by_name_and_scored_by_iou() {
     assert!(recall > 0.6 && precision > 0.6, "{r}");
     assert!(r["reject"].as_f64().is_some(), "the reject distance is chosen on the teachers: {r}");
 }
+
+/// `--choose`: the key setting is picked on the teacher files (every candidate scored, the
+/// winner the best of them), then the database is evaluated with it.
+#[test]
+fn continuous_choose_picks_the_key_on_the_teachers() {
+    let Some(data) = common::shared_data() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let (t1, t2, db) =
+        (subset(1, &data, 2, dir.path()), subset(2, &data, 2, dir.path()), subset(3, &data, 2, dir.path()));
+    let out = Command::new(env!("CARGO_BIN_EXE_buyofu"))
+        .args(["eval", "--continuous", "--choose", "--json", "--grid-n", "5,8", "--grid-m", "9,12"])
+        .args(["--grid-legs", "right_foot,left_foot", "--grid-arms", "hand,forearm", "--teacher"])
+        .arg(&t1)
+        .arg("--teacher")
+        .arg(&t2)
+        .arg("--database")
+        .arg(&db)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("setting 4 of 4"), "progress per setting: {stderr}");
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let sweep = r["sweep"].as_array().unwrap();
+    assert_eq!(sweep.len(), 4, "{r}");
+    let best = sweep.iter().map(|c| c["score"].as_f64().unwrap()).fold(f64::MIN, f64::max);
+    assert_eq!(r["chosen"]["score"].as_f64().unwrap(), best, "{r}");
+    assert_eq!(r["report"]["key"], r["chosen"]["key"], "the database is searched with the winner: {r}");
+    assert_eq!(r["report"]["reject"], r["chosen"]["reject"], "{r}");
+    assert_eq!(r["report"]["rows"].as_array().unwrap().len(), 12);
+}

@@ -482,7 +482,8 @@ pub fn by_ranges(
             skipped.push(t.id.0);
             continue;
         }
-        let (found, len) = ranges::search_take(store, t, &search, src.keying, w.grid).map_err(ProtoError::from)?;
+        let tau = Some(reject).filter(|r| r.is_finite());
+        let (found, len) = ranges::search_take(store, t, &search, src.keying, w.grid, tau).map_err(ProtoError::from)?;
         frames += len;
         searched.push(t.id.0);
         hits.extend(found.into_iter().filter(|h| h.hit.name == canon && h.hit.distance <= reject));

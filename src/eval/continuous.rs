@@ -26,6 +26,11 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// The levels `--continuous --choose` tries unless told: finer than the pre-cut grid's,
+/// since a window's key is compared with whole motions' (chosen after seeing m = 12 beat
+/// m = 9 on the Shorin-ryu database sessions: README).
+pub const DEFAULT_GRID_M: &str = "7,9,12,16";
+
 /// The pipeline's rate, at which every take is cut and scored.
 pub const FPS: f32 = 30.0;
 
@@ -55,6 +60,8 @@ pub struct ContinuousReport {
     pub iou: f32,
     /// Hits farther than this (mean level difference) were dropped; None: none dropped.
     pub reject: Option<f32>,
+    /// The key setting ([`key_text`]).
+    pub key: String,
     pub takes: usize,
     pub frames: u64,
     /// Cut points the detector gave (all takes).
@@ -195,61 +202,121 @@ pub fn average_precision(mut ranked: Vec<(f32, bool)>, appearances: usize) -> f6
     sum / appearances as f64
 }
 
-/// The hits of every database take, each marked correct or not, and the truth's names.
-struct Searched {
-    hits: Vec<(RangeHit, bool)>,
+/// One searched take: its cut points, every scored window, the truth.
+struct Take {
+    cuts: Vec<u64>,
+    windows: Vec<RangeHit>,
     truth: Vec<Truth>,
+}
+
+/// Searched takes with their search: windows scored once, so that the reject distance can
+/// be varied.
+struct Searched {
+    search: RangeSearch,
+    takes: Vec<Take>,
     frames: u64,
     cuts: usize,
 }
 
-#[allow(clippy::too_many_arguments)]
-fn search_takes(
-    w: Windows,
-    search: &RangeSearch,
-    keyer: &BodyKeyer,
-    database: &[PathBuf],
-    cfg: &PipelineConfig,
-    model: &StandardModel,
-    min_iou: f32,
-    progress: &mut impl FnMut(&Path, usize),
-) -> Result<Searched, ContinuousError> {
-    let mut out = Searched { hits: Vec::new(), truth: Vec::new(), frames: 0, cuts: 0 };
-    for d in database {
-        let (std, truth) = join(d, cfg, model)?;
-        let points = cut_points(&std, &cfg.detector, w.grid);
-        out.frames += std.len() as u64;
-        out.cuts += points.len();
-        let hits = search.search(&points, |a, b| keyer.key(&std, a, b));
-        progress(d, hits.len());
-        let ok = match_hits(&hits, &truth, min_iou as f64);
-        out.hits.extend(hits.into_iter().zip(ok));
-        out.truth.extend(truth);
+impl Searched {
+    /// Every take's hits at `reject`, each marked correct or not.
+    fn hits(&self, reject: Option<f32>, min_iou: f32) -> Vec<(RangeHit, bool)> {
+        let mut out = Vec::new();
+        for t in &self.takes {
+            let hits = self.search.tile(&t.cuts, &t.windows, reject);
+            let ok = match_hits(&hits, &t.truth, min_iou as f64);
+            out.extend(hits.into_iter().zip(ok));
+        }
+        out
     }
-    Ok(out)
+
+    fn truth(&self) -> impl Iterator<Item = &Truth> {
+        self.takes.iter().flat_map(|t| &t.truth)
+    }
+
+    /// (recall + precision) / 2 at `reject`.
+    fn score(&self, reject: Option<f32>, min_iou: f32) -> f64 {
+        let kept = self.hits(reject, min_iou);
+        let correct = kept.iter().filter(|h| h.1).count() as f64;
+        let recall = correct / self.truth().count().max(1) as f64;
+        let precision = if kept.is_empty() { 0.0 } else { correct / kept.len() as f64 };
+        (recall + precision) / 2.0
+    }
 }
 
-/// The reject distance that maximizes (recall + precision) / 2 over the searched takes
-/// (None: keeping every hit is best).
-fn best_reject(runs: &[Searched]) -> Option<f32> {
-    let mut candidates: Vec<f32> = runs.iter().flat_map(|r| r.hits.iter().map(|h| h.0.distance)).collect();
+/// How one setting searches: its key, windows and standardization.
+#[derive(Clone, Copy)]
+struct Setting<'a> {
+    keyer: &'a BodyKeyer,
+    cfg: &'a PipelineConfig,
+    model: &'a StandardModel,
+    w: Windows,
+}
+
+impl Setting<'_> {
+    /// The database files joined and searched with the teacher files' motions.
+    fn search(
+        &self,
+        teachers: &[PathBuf],
+        database: &[PathBuf],
+        progress: &mut impl FnMut(&Path, usize),
+    ) -> Result<Searched, ContinuousError> {
+        let (keyer, cfg, model) = (self.keyer, self.cfg, self.model);
+        let search = self.w.apply(RangeSearch::new(exemplars(teachers, keyer, cfg, model)?, keyer));
+        if search.exemplars.is_empty() {
+            return Err(ContinuousError::Setup("the teacher files give no motion to compare with".into()));
+        }
+        let mut out = Searched { search, takes: Vec::new(), frames: 0, cuts: 0 };
+        for d in database {
+            let (std, truth) = join(d, cfg, model)?;
+            let cuts = cut_points(&std, &cfg.detector, self.w.grid);
+            out.frames += std.len() as u64;
+            out.cuts += cuts.len();
+            let windows = out.search.windows(&cuts, |a, b| keyer.key(&std, a, b));
+            progress(d, windows.len());
+            out.takes.push(Take { cuts, windows, truth });
+        }
+        Ok(out)
+    }
+
+    /// Leave-one-teacher-out: every ordered pair of teacher files, one the teachers, the
+    /// other joined and searched.
+    fn teacher_runs(
+        &self,
+        teachers: &[PathBuf],
+        progress: &mut impl FnMut(&Path, usize),
+    ) -> Result<Vec<Searched>, ContinuousError> {
+        if teachers.len() < 2 {
+            return Err(ContinuousError::Setup("choosing on the teacher files needs 2 or more of them".into()));
+        }
+        let mut runs = Vec::new();
+        for (i, a) in teachers.iter().enumerate() {
+            for (j, b) in teachers.iter().enumerate() {
+                if i != j {
+                    runs.push(self.search(std::slice::from_ref(a), std::slice::from_ref(b), progress)?);
+                }
+            }
+        }
+        Ok(runs)
+    }
+}
+
+/// The reject distance that maximizes the mean (recall + precision) / 2 over the runs, and
+/// that mean (None: keeping every hit is best). Candidates: the distances of the hits found
+/// without one; ties go to the larger distance.
+fn best_reject(runs: &[Searched], min_iou: f32) -> (Option<f32>, f64) {
+    let mut candidates: Vec<f32> = runs.iter().flat_map(|r| r.hits(None, min_iou)).map(|h| h.0.distance).collect();
     candidates.sort_by(f32::total_cmp);
     candidates.dedup();
-    let score = |tau: f32| -> f64 {
-        let mut total = 0.0;
-        for r in runs {
-            let kept: Vec<&(RangeHit, bool)> = r.hits.iter().filter(|h| h.0.distance <= tau).collect();
-            let correct = kept.iter().filter(|h| h.1).count() as f64;
-            let recall = correct / r.truth.len().max(1) as f64;
-            let precision = if kept.is_empty() { 0.0 } else { correct / kept.len() as f64 };
-            total += (recall + precision) / 2.0;
+    let score = |tau: Option<f32>| runs.iter().map(|r| r.score(tau, min_iou)).sum::<f64>() / runs.len().max(1) as f64;
+    let mut best = (None, score(None));
+    for t in candidates.into_iter().rev() {
+        let s = score(Some(t));
+        if s > best.1 {
+            best = (Some(t), s);
         }
-        total / runs.len().max(1) as f64
-    };
-    let all = score(f32::INFINITY);
-    let best =
-        candidates.into_iter().map(|t| (t, score(t))).max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.total_cmp(&a.0)));
-    best.filter(|&(_, s)| s > all).map(|(t, _)| t)
+    }
+    best
 }
 
 /// How hits are thresholded.
@@ -264,6 +331,64 @@ pub enum Reject {
     Teachers,
 }
 
+/// The body keyer of a configuration.
+fn keyer_of(cfg: &PipelineConfig, model: &StandardModel) -> Result<BodyKeyer, ContinuousError> {
+    Ok(BodyKeyer {
+        params: cfg.key_params().map_err(|e| ContinuousError::Setup(e.to_string()))?,
+        sites: cfg.sites.clone(),
+        ranges: cfg.ranges_or_default(model),
+    })
+}
+
+/// One candidate of [`choose`]: its score on the teacher files and its reject distance.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Candidate {
+    pub key: String,
+    pub score: f64,
+    pub reject: Option<f32>,
+}
+
+/// The key setting chosen on the teacher files alone: each of `candidates` scored by
+/// leave-one-teacher-out (its best reject distance, [`best_reject`]); the best wins, ties
+/// to the earlier one. Returns its index and every candidate's line; `progress` hears each.
+pub fn choose(
+    teachers: &[PathBuf],
+    candidates: &[PipelineConfig],
+    model: &StandardModel,
+    min_iou: f32,
+    w: Windows,
+    mut progress: impl FnMut(&Candidate),
+) -> Result<(usize, Vec<Candidate>), ContinuousError> {
+    let mut lines = Vec::new();
+    let mut best: Option<(usize, f64)> = None;
+    for (i, cfg) in candidates.iter().enumerate() {
+        let keyer = keyer_of(cfg, model)?;
+        let runs = Setting { keyer: &keyer, cfg, model, w }.teacher_runs(teachers, &mut |_, _| {})?;
+        let (reject, score) = best_reject(&runs, min_iou);
+        let c = Candidate { key: key_text(cfg), score, reject };
+        progress(&c);
+        if best.is_none_or(|(_, s)| score > s + 1e-9) {
+            best = Some((i, score));
+        }
+        lines.push(c);
+    }
+    let (i, _) = best.ok_or_else(|| ContinuousError::Setup("no key setting to choose from".into()))?;
+    Ok((i, lines))
+}
+
+/// A key setting as text: `n=8 m=9 legs=right_foot,left_foot right_arm=… left_arm=…`.
+pub fn key_text(cfg: &PipelineConfig) -> String {
+    let sites = |s: &[crate::site::Site]| s.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",");
+    format!(
+        "n={} m={} legs={} right_arm={} left_arm={}",
+        cfg.n,
+        cfg.m,
+        sites(&cfg.sites.legs),
+        sites(&cfg.sites.right_arm),
+        sites(&cfg.sites.left_arm)
+    )
+}
+
 /// Runs the evaluation: `progress` hears each take as it is searched.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
@@ -276,48 +401,25 @@ pub fn evaluate(
     w: Windows,
     mut progress: impl FnMut(&Path, usize),
 ) -> Result<ContinuousReport, ContinuousError> {
-    let keyer = BodyKeyer {
-        params: cfg.key_params().map_err(|e| ContinuousError::Setup(e.to_string()))?,
-        sites: cfg.sites.clone(),
-        ranges: cfg.ranges_or_default(model),
-    };
+    let keyer = keyer_of(cfg, model)?;
+    let setting = Setting { keyer: &keyer, cfg, model, w };
     let tau = match reject {
         Reject::None => None,
         Reject::At(t) => Some(t),
-        Reject::Teachers => {
-            if teachers.len() < 2 {
-                return Err(ContinuousError::Setup(
-                    "choosing the reject distance needs 2 or more teacher files".into(),
-                ));
-            }
-            let mut runs = Vec::new();
-            for (i, a) in teachers.iter().enumerate() {
-                let search = w.apply(RangeSearch::new(exemplars(std::slice::from_ref(a), &keyer, cfg, model)?, &keyer));
-                for (j, b) in teachers.iter().enumerate() {
-                    if i != j {
-                        let b = std::slice::from_ref(b);
-                        runs.push(search_takes(w, &search, &keyer, b, cfg, model, min_iou, &mut progress)?);
-                    }
-                }
-            }
-            best_reject(&runs)
-        }
+        Reject::Teachers => best_reject(&setting.teacher_runs(teachers, &mut progress)?, min_iou).0,
     };
-    let search = w.apply(RangeSearch::new(exemplars(teachers, &keyer, cfg, model)?, &keyer));
-    if search.exemplars.is_empty() {
-        return Err(ContinuousError::Setup("the teacher files give no motion to compare with".into()));
-    }
-    let run = search_takes(w, &search, &keyer, database, cfg, model, min_iou, &mut progress)?;
+    let run = setting.search(teachers, database, &mut progress)?;
     // name → (appearances, scored hits)
     let mut per_name: BTreeMap<String, (usize, Vec<(f32, bool)>)> = BTreeMap::new();
-    for t in &run.truth {
+    for t in run.truth() {
         per_name.entry(t.name.clone()).or_default().0 += 1;
     }
-    for (h, ok) in run.hits.iter().filter(|h| tau.is_none_or(|t| h.0.distance <= t)) {
-        per_name.entry(h.name.clone()).or_default().1.push((h.distance, *ok));
+    for (h, ok) in run.hits(tau, min_iou) {
+        per_name.entry(h.name).or_default().1.push((h.distance, ok));
     }
     let mut r = report(per_name, min_iou, database.len(), run.frames, run.cuts);
     r.reject = tau;
+    r.key = key_text(cfg);
     Ok(r)
 }
 
@@ -349,6 +451,7 @@ fn report(
     ContinuousReport {
         iou,
         reject: None,
+        key: String::new(),
         takes,
         frames,
         cuts,

@@ -11,10 +11,10 @@
 //! named basic motions, keyed the same way): its distance to a name is the mean level
 //! difference to that name's nearest teacher (angles along the circle), among teachers
 //! whose length is within [`RangeSearch::length_ratio`] of the window's. Windows then
-//! compete: the best (lowest distance) is kept, and every window overlapping a kept one by
-//! more than [`RangeSearch::max_overlap`] of the shorter is dropped, so hits do not overlap
-//! and each carries one name. A hit is a take range, its name, its distance and how many cut
-//! intervals it spans.
+//! compete for the take as a whole ([`RangeSearch::tile`]): the take is tiled by windows and
+//! by gaps that no name explains, and the tiling of least total distance per frame wins, so
+//! hits do not overlap, each carries one name, and none is farther than the reject distance.
+//! A hit is a take range, its name, its distance and how many cut intervals it spans.
 
 use crate::key::{KeyParams, Ranges};
 use crate::part::Part;
@@ -129,20 +129,11 @@ pub struct RangeSearch {
     pub max_cuts: usize,
     /// A teacher is compared with windows from `1/r` to `r` times its length.
     pub length_ratio: f32,
-    /// Kept hits overlap by at most this fraction of the shorter one.
-    pub max_overlap: f32,
 }
 
 impl RangeSearch {
     pub fn new(exemplars: Vec<Exemplar>, keyer: &BodyKeyer) -> RangeSearch {
-        RangeSearch {
-            exemplars,
-            angles: keyer.angles(),
-            m: keyer.params.m,
-            max_cuts: 4,
-            length_ratio: 1.6,
-            max_overlap: 0.2,
-        }
+        RangeSearch { exemplars, angles: keyer.angles(), m: keyer.params.m, max_cuts: 4, length_ratio: 1.6 }
     }
 
     /// Mean level difference of two body keys.
@@ -170,9 +161,10 @@ impl RangeSearch {
             .min_by(|a, b| a.1.total_cmp(&b.1))
     }
 
-    /// The hits in a take: windows between the cut points `cuts` (sorted; the take's first
-    /// and last frame included), keyed by `key(a, b)`, best first, not overlapping.
-    pub fn search(&self, cuts: &[u64], key: impl Fn(u64, u64) -> Option<Vec<u8>>) -> Vec<RangeHit> {
+    /// Every window between the cut points `cuts` (sorted; the take's first and last frame
+    /// included) of at most [`RangeSearch::max_cuts`] intervals, keyed by `key(a, b)`, with
+    /// its nearest name: the candidates [`RangeSearch::tile`] chooses from.
+    pub fn windows(&self, cuts: &[u64], key: impl Fn(u64, u64) -> Option<Vec<u8>>) -> Vec<RangeHit> {
         let mut windows = Vec::new();
         for i in 0..cuts.len() {
             for j in i + 1..cuts.len().min(i + 1 + self.max_cuts) {
@@ -192,14 +184,63 @@ impl RangeSearch {
                 }
             }
         }
-        windows.sort_by(|x, y| x.distance.total_cmp(&y.distance).then(x.start.cmp(&y.start)));
-        let mut kept: Vec<RangeHit> = Vec::new();
-        for w in windows {
-            if kept.iter().all(|k| overlap(k, &w) <= self.max_overlap) {
-                kept.push(w);
+        windows
+    }
+
+    /// The hits of a take: the non-overlapping windows that explain it best together. The
+    /// take is tiled, cut point to cut point, by windows and by *gaps* (frames no name
+    /// explains); a window costs its distance per frame, a gap `reject` per frame, and the
+    /// tiling of least total cost wins (dynamic programming over the cut points). So a
+    /// window is kept only when nearer than `reject`, and a window that looks good alone but
+    /// would leave its neighbours badly explained (half of one technique and half of the
+    /// next) loses to the pair that fits both. `None`: every frame is explained by a window
+    /// where one exists. Hits in take order.
+    pub fn tile(&self, cuts: &[u64], windows: &[RangeHit], reject: Option<f32>) -> Vec<RangeHit> {
+        // A gap cost no mean level difference reaches (levels differ by less than m).
+        let gap = reject.unwrap_or(f32::from(self.m) * 4.0 + 1.0) as f64;
+        let index = |c: u64| cuts.binary_search(&c).ok();
+        let mut ending: Vec<Vec<(usize, usize)>> = vec![Vec::new(); cuts.len()];
+        for (w, h) in windows.iter().enumerate() {
+            if let (Some(i), Some(j)) = (index(h.start), index(h.end)) {
+                ending[j].push((i, w));
             }
         }
-        kept
+        let mut cost = vec![0.0f64; cuts.len()];
+        let mut back: Vec<Option<usize>> = vec![None; cuts.len()];
+        for j in 1..cuts.len() {
+            cost[j] = cost[j - 1] + gap * (cuts[j] - cuts[j - 1]) as f64;
+            for &(i, w) in &ending[j] {
+                let c = cost[i] + windows[w].distance as f64 * (cuts[j] - cuts[i]) as f64;
+                if c < cost[j] {
+                    cost[j] = c;
+                    back[j] = Some(w);
+                }
+            }
+        }
+        let mut out = Vec::new();
+        let mut j = cuts.len().saturating_sub(1);
+        while j > 0 {
+            match back[j] {
+                Some(w) => {
+                    out.push(windows[w].clone());
+                    j = index(windows[w].start).unwrap_or(0);
+                }
+                None => j -= 1,
+            }
+        }
+        out.reverse();
+        out
+    }
+
+    /// The hits of a take at `reject` ([`RangeSearch::windows`], then
+    /// [`RangeSearch::tile`]).
+    pub fn search(
+        &self,
+        cuts: &[u64],
+        key: impl Fn(u64, u64) -> Option<Vec<u8>>,
+        reject: Option<f32>,
+    ) -> Vec<RangeHit> {
+        self.tile(cuts, &self.windows(cuts, key), reject)
     }
 }
 
@@ -253,13 +294,14 @@ pub fn search_take(
     search: &RangeSearch,
     k: StoredKeyer<'_>,
     grid: u64,
+    reject: Option<f32>,
 ) -> Result<(Vec<TakeHit>, u64), RangeError> {
     let motions = store.motions_of_take(take.id)?;
     let std = Standardized::whole(store, take, k.upper, k.model)?;
     let len = std.frames().last().map_or(0, |(seq, _)| seq + 1);
     let bounds = motions.iter().flat_map(|m| [m.start, m.end]).collect();
     let cuts = cut_points(bounds, len, grid);
-    let hits = search.search(&cuts, |a, b| k.keyer.key(&std, a, b));
+    let hits = search.search(&cuts, |a, b| k.keyer.key(&std, a, b), reject);
     let out = hits
         .into_iter()
         .map(|hit| {
@@ -272,20 +314,9 @@ pub fn search_take(
     Ok((out, len))
 }
 
-/// Overlap of two ranges as a fraction of the shorter one.
-fn overlap(a: &RangeHit, b: &RangeHit) -> f32 {
-    let inter = a.end.min(b.end).saturating_sub(a.start.max(b.start));
-    let shorter = (a.end - a.start).min(b.end - b.start).max(1);
-    inter as f32 / shorter as f32
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn hit(a: u64, b: u64) -> RangeHit {
-        RangeHit { start: a, end: b, name: String::new(), distance: 0.0, spans: 1 }
-    }
 
     #[test]
     fn cut_points_join_boundaries_and_the_grid() {
@@ -295,11 +326,40 @@ mod tests {
         assert_eq!(cut_points(Vec::new(), 0, 5), [0]);
     }
 
+    fn named(a: u64, b: u64, name: &str, d: f32) -> RangeHit {
+        RangeHit { start: a, end: b, name: name.into(), distance: d, spans: 1 }
+    }
+
+    fn search_of_m(m: u8) -> RangeSearch {
+        let keyer =
+            BodyKeyer { params: KeyParams::new(2, m).unwrap(), sites: PartSites::default(), ranges: Ranges::default() };
+        RangeSearch::new(Vec::new(), &keyer)
+    }
+
     #[test]
-    fn overlap_is_relative_to_the_shorter_range() {
-        assert_eq!(overlap(&hit(0, 10), &hit(10, 20)), 0.0);
-        assert_eq!(overlap(&hit(0, 10), &hit(5, 30)), 0.5);
-        assert_eq!(overlap(&hit(0, 100), &hit(10, 20)), 1.0);
+    fn the_tiling_fits_the_whole_take_not_the_best_window() {
+        let s = search_of_m(5);
+        let cuts = [0, 10, 20, 30];
+        // The best single window straddles two techniques; the pair beside it fits both.
+        let w = [named(5, 25, "X", 0.1), named(0, 10, "A", 0.2), named(10, 30, "B", 0.2)];
+        let cuts2 = [0, 5, 10, 20, 25, 30];
+        let got: Vec<String> = s.tile(&cuts2, &w, None).iter().map(|h| h.name.clone()).collect();
+        assert_eq!(got, ["A", "B"]);
+        // A window whose ends are not cut points is never a hit.
+        assert_eq!(s.tile(&cuts, &w[..1], None), []);
+    }
+
+    #[test]
+    fn the_reject_distance_leaves_gaps() {
+        let s = search_of_m(5);
+        let cuts = [0, 10, 20, 30];
+        let w = [named(0, 10, "A", 0.2), named(10, 20, "B", 0.9), named(20, 30, "C", 0.4)];
+        let names = |r| s.tile(&cuts, &w, r).into_iter().map(|h| h.name).collect::<Vec<_>>();
+        assert_eq!(names(None), ["A", "B", "C"]);
+        assert_eq!(names(Some(0.5)), ["A", "C"]);
+        assert_eq!(names(Some(0.1)), Vec::<String>::new());
+        // A window just over the reject distance loses to the gap over the same frames.
+        assert_eq!(names(Some(0.4)), ["A"]);
     }
 
     /// Keys as plain numbers: a window's key is the level pattern of the names it covers.
@@ -323,7 +383,7 @@ mod tests {
             // A window inside A's first half looks like A but is too short for it.
             Some(vec![level; len]).filter(|_| b - a > 0)
         };
-        let hits = s.search(&cuts, key);
+        let hits = s.search(&cuts, key, None);
         let got: Vec<(u64, u64, &str)> = hits.iter().map(|h| (h.start, h.end, h.name.as_str())).collect();
         assert_eq!(got, [(0, 30, "A"), (30, 60, "B")], "{hits:?}");
         assert_eq!(hits[0].spans, 2, "A came as a run of two cut intervals");

@@ -69,9 +69,10 @@ pub struct Args {
     /// --choose: the sample points tried, comma-separated.
     #[arg(long, default_value = choose::DEFAULT_N, requires = "choose")]
     grid_n: String,
-    /// --choose: the levels tried, comma-separated.
-    #[arg(long, default_value = choose::DEFAULT_M, requires = "choose")]
-    grid_m: String,
+    /// --choose: the levels tried, comma-separated [default: 5,7,9; with --continuous
+    /// 7,9,12,16].
+    #[arg(long, requires = "choose")]
+    grid_m: Option<String>,
     /// --choose: the legs' sites tried, alternatives separated by ';', sites by ','.
     #[arg(long, default_value = choose::DEFAULT_LEGS, requires = "choose")]
     grid_legs: String,
@@ -85,7 +86,9 @@ pub struct Args {
     /// Continuous takes: each --database file's clips joined into one take, boundaries
     /// detected (none supplied), every name searched as time ranges, hits scored by IoU
     /// (buyofu::eval::continuous).
-    #[arg(long, conflicts_with_all = ["choose", "confusion"])]
+    /// With --choose: n, m, legs and arms chosen on the teacher files alone (each setting's
+    /// reject distance as `--reject teachers`), then the database evaluated with the winner.
+    #[arg(long, conflicts_with = "confusion")]
     continuous: bool,
     /// --continuous: the IoU a hit needs with a truth range of its name.
     #[arg(long, default_value_t = 0.5, requires = "continuous")]
@@ -116,6 +119,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         other => anyhow::bail!("--upper-frame {other}: heading or waist"),
     };
     let mut cfg = PipelineConfig { upper_frame, ..PipelineConfig::default() };
+    if a.choose && a.continuous {
+        return run_continuous_choose(&a, cfg);
+    }
     if a.choose {
         return run_choose(a, cfg);
     }
@@ -149,6 +155,36 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
 }
 
 /// `--continuous`: range search in joined takes, scored by IoU.
+/// `--continuous --choose`: the key setting chosen on the teacher files, then the database
+/// evaluated with it; with `--json` one object `{"chosen":…,"sweep":[…],"report":{…}}`.
+fn run_continuous_choose(a: &Args, base: PipelineConfig) -> anyhow::Result<ExitCode> {
+    if a.reject != "teachers" {
+        anyhow::bail!("--continuous --choose chooses the reject distance on the teacher files: drop --reject");
+    }
+    let grid_m = a.grid_m.as_deref().unwrap_or(continuous::DEFAULT_GRID_M);
+    let grid = Grid::parse(&a.grid_n, grid_m, &a.grid_legs, &a.grid_arms, &a.grid_mode)?;
+    let candidates: Vec<PipelineConfig> = grid.keys().iter().map(|k| k.apply(&base)).collect();
+    let total = candidates.len();
+    eprintln!("choosing on the {} teacher files only: {total} key settings", a.teacher.len());
+    let model = buyofu::standardize::StandardModel::default();
+    let windows = continuous::Windows { grid: a.grid, max_cuts: a.window_cuts };
+    let mut done = 0;
+    let (best, sweep) = continuous::choose(&a.teacher, &candidates, &model, a.iou, windows, |c| {
+        done += 1;
+        eprintln!("setting {done} of {total}: {} score {:.4}", c.key, c.score);
+    })?;
+    let reject = sweep[best].reject.map_or(continuous::Reject::None, continuous::Reject::At);
+    let report =
+        continuous::evaluate(&a.teacher, &a.database, &candidates[best], &model, a.iou, reject, windows, |_, _| {})?;
+    if a.json {
+        println!("{}", serde_json::json!({ "chosen": sweep[best], "sweep": sweep, "report": report }));
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("chosen on the teachers: {} (score {:.4})", sweep[best].key, sweep[best].score);
+    print_continuous(&report);
+    Ok(ExitCode::SUCCESS)
+}
+
 fn run_continuous(a: &Args, cfg: &PipelineConfig) -> anyhow::Result<ExitCode> {
     let model = buyofu::standardize::StandardModel::default();
     let reject = match a.reject.as_str() {
@@ -159,13 +195,20 @@ fn run_continuous(a: &Args, cfg: &PipelineConfig) -> anyhow::Result<ExitCode> {
         ),
     };
     let windows = continuous::Windows { grid: a.grid, max_cuts: a.window_cuts };
-    let report = continuous::evaluate(&a.teacher, &a.database, cfg, &model, a.iou, reject, windows, |path, hits| {
-        eprintln!("searched {}: {hits} ranges", path.display());
-    })?;
+    let report =
+        continuous::evaluate(&a.teacher, &a.database, cfg, &model, a.iou, reject, windows, |path, windows| {
+            eprintln!("searched {}: {windows} windows keyed", path.display());
+        })?;
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
         return Ok(ExitCode::SUCCESS);
     }
+    print_continuous(&report);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_continuous(report: &continuous::ContinuousReport) {
+    println!("key: {}", report.key);
     println!(
         "continuous: {} takes, {} frames, {} cut points; hit correct at IoU >= {}; reject distance {}",
         report.takes,
@@ -182,12 +225,12 @@ fn run_continuous(a: &Args, cfg: &PipelineConfig) -> anyhow::Result<ExitCode> {
         );
     }
     println!("recall {:.3}  precision {:.3}  mAP {:.3}", report.recall, report.precision, report.map);
-    Ok(ExitCode::SUCCESS)
 }
 
 /// `--choose`: the sweep on the teacher files, then the evaluation of the database with its winner.
 fn run_choose(a: Args, base: PipelineConfig) -> anyhow::Result<ExitCode> {
-    let grid = Grid::parse(&a.grid_n, &a.grid_m, &a.grid_legs, &a.grid_arms, &a.grid_mode)?;
+    let grid_m = a.grid_m.as_deref().unwrap_or(choose::DEFAULT_M);
+    let grid = Grid::parse(&a.grid_n, grid_m, &a.grid_legs, &a.grid_arms, &a.grid_mode)?;
     eprintln!(
         "choosing on the {} teacher files only: {} key settings × {} modes, one import per key setting and ordered pair",
         a.teacher.len(),
