@@ -412,8 +412,10 @@ impl Pipeline {
         name: Option<String>,
         out: &mut Vec<BasicMotion>,
     ) {
-        if end < start + 2 || start < self.history.oldest() {
-            if end >= start + 2 {
+        // Saturating: a supplied range may end anywhere up to u64::MAX.
+        let frames = end.saturating_sub(start);
+        if frames < 2 || start < self.history.oldest() {
+            if frames >= 2 {
                 tracing::warn!(%part, start, end, "motion older than the history; not keyed");
             }
             return;
