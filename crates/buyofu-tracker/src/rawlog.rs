@@ -111,14 +111,18 @@ impl RawLog {
         let mut offset = 0u64;
         let mut line_no = 0;
         loop {
-            let mut line = String::new();
-            let n = r.read_line(&mut line).map_err(ioe)?;
+            let mut line = Vec::new();
+            let n = r.read_until(b'\n', &mut line).map_err(ioe)?;
             line_no += 1;
             offset += n as u64;
             if n == 0 {
                 return Err(RawLogError::Header { path: p, line: line_no, msg: "no '# data' line".into() });
             }
-            let l = line.trim_end_matches(['\r', '\n']);
+            let Ok(l) = std::str::from_utf8(&line) else {
+                let msg = "not UTF-8 text (header lines are '# key: value', ended by '# data')".into();
+                return Err(RawLogError::Header { path: p, line: line_no, msg });
+            };
+            let l = l.trim_end_matches(['\r', '\n']);
             if l == "# data" {
                 break;
             }
@@ -142,8 +146,10 @@ impl RawLog {
             }
             let us = u64::from_le_bytes(head[..8].try_into().expect("8 bytes"));
             let len = u32::from_le_bytes(head[8..].try_into().expect("4 bytes")) as usize;
-            let mut data = vec![0u8; len];
-            if read_full(&mut r, &mut data).map_err(ioe)? != len {
+            // Read as the bytes come: a corrupt length must not allocate gigabytes first.
+            let mut data = Vec::new();
+            (&mut r).take(len as u64).read_to_end(&mut data).map_err(ioe)?;
+            if data.len() != len {
                 return Err(RawLogError::Truncated { path: p, chunk: chunks.len(), offset });
             }
             offset += 12 + len as u64;

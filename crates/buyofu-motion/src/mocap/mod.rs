@@ -20,6 +20,8 @@ pub mod axes;
 pub mod bvh;
 mod error;
 pub mod matcher;
+#[cfg(test)]
+mod mutate;
 pub mod names;
 pub mod rebase;
 pub mod resample;

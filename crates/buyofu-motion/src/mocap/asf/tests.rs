@@ -432,3 +432,27 @@ fn no_prefix_panics() {
     let huge = motion.replacen("\n2\n", "\n9223372036854775807\n", 1);
     assert!(parse(ASF, "t.asf", &huge, "h.amc").is_err());
 }
+
+/// Broken skeletons and motions (issue 11, fuzzing): refused with an error that names the
+/// file, or read and played at the sites as an import would, never a panic.
+mod fuzz {
+    use super::*;
+    use crate::mocap::mutate::{self, play};
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(1000))]
+        #[test]
+        fn broken_asf_or_amc_is_refused_or_read(asf_edits in mutate::edits(), amc_edits in mutate::edits(), which in 0u8..3) {
+            let asf = if which != 1 { mutate::apply(ASF, &asf_edits) } else { ASF.to_string() };
+            let amc = if which != 0 { mutate::apply(&two_frames(), &amc_edits) } else { two_frames() };
+            match parse(&asf, "f.asf", &amc, "f.amc") {
+                Ok(clip) => play(clip),
+                Err(e) => {
+                    let e = e.to_string();
+                    prop_assert!(e.starts_with("f.asf") || e.starts_with("f.amc"), "{}", e);
+                }
+            }
+        }
+    }
+}

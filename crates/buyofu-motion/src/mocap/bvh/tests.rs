@@ -567,3 +567,25 @@ fn no_prefix_or_garbling_panics() {
         assert!(parse(junk, "j.bvh").is_err());
     }
 }
+
+/// Broken files (issue 11, fuzzing): refused with an error that names the file, or read
+/// and played at the sites as an import would, never a panic.
+mod fuzz {
+    use super::*;
+    use crate::mocap::mutate::{self, play};
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(1000))]
+        #[test]
+        fn broken_bvh_is_refused_or_read(edits in mutate::edits(), heading in any::<bool>()) {
+            let text = mutate::apply(&two_frames(), &edits);
+            let _ = probe_text(&text, "f.bvh");
+            let opts = ReadOptions::default().with_heading(if heading { Heading::FirstFrameForward } else { Heading::AsRecorded });
+            match parse_with(&text, "f.bvh", opts) {
+                Ok(clip) => play(clip),
+                Err(e) => prop_assert!(e.to_string().starts_with("f.bvh"), "{e}"),
+            }
+        }
+    }
+}
