@@ -143,6 +143,16 @@ fn first_seq(key: &[u8]) -> Result<u64> {
     super::ids::u64_key(TREE, key, 8)
 }
 
+/// One past a block's last seq; a block that would run past the largest seq is corrupt
+/// (no writer numbers frames that far).
+fn block_end(key: &[u8], first: u64, count: u16) -> Result<u64> {
+    first.checked_add(count as u64).ok_or_else(|| StoreError::Corrupt {
+        tree: TREE,
+        key: describe_key(key),
+        msg: format!("a block of {count} frames from seq {first} runs past the largest seq"),
+    })
+}
+
 /// StoredFrames of a take stored on disk (the sum of its blocks' counts).
 pub(crate) fn count_frames(tree: &sled::Tree, take: TakeId) -> Result<u64> {
     let mut n = 0;
@@ -162,7 +172,7 @@ fn end_seq(tree: &sled::Tree, take: TakeId) -> Result<u64> {
         .map_err(|e| StoreError::sled(e, format_args!("reading frames of take {take}")))?
     {
         None => Ok(0),
-        Some((k, v)) => Ok(first_seq(&k)? + block_count(&k, &v)? as u64),
+        Some((k, v)) => block_end(&k, first_seq(&k)?, block_count(&k, &v)?),
     }
 }
 
@@ -455,7 +465,7 @@ impl StoredFrames {
                 });
             }
         }
-        self.prev_end = Some(seq + left as u64);
+        self.prev_end = Some(block_end(&key, seq, left)?);
         Ok(Some(Cursor { key, val, pos: BLOCK_HEADER, left, seq }))
     }
 
