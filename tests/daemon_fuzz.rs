@@ -293,7 +293,7 @@ fn every_command_answers_random_arguments_clearly() {
     let control = std::cell::RefCell::new(Conn::open(&rig.control_path()));
     let query = std::cell::RefCell::new(Conn::open(&rig.query_path()));
     let tally = std::cell::RefCell::new(std::collections::BTreeMap::<String, u64>::new());
-    let mut runner = TestRunner::new(PtConfig { cases: 600, failure_persistence: None, ..PtConfig::default() });
+    let mut runner = TestRunner::new(PtConfig { cases: 1500, failure_persistence: None, ..PtConfig::default() });
     let strategy = (any::<bool>(), request(CONTROL), request(QUERY), prop::option::of(any_value()), 0u8..8);
     let result = runner.run(&strategy, |(on_control, creq, qreq, id, mangle)| {
         let (mut obj, shared, path) =
@@ -348,7 +348,7 @@ fn every_command_answers_random_arguments_clearly() {
     let mut c = rig.control();
     let s = c.ok(json!({"cmd": "status"}));
     assert_eq!(s["device"]["connected"], true, "{s}");
-    eprintln!("600 fuzzed requests in {:.1} s: {:?}", started.elapsed().as_secs_f64(), tally.borrow());
+    eprintln!("1500 fuzzed requests in {:.1} s: {:?}", started.elapsed().as_secs_f64(), tally.borrow());
 }
 
 /// Requests at the bounds that random draws rarely combine: ranges to the end of u64,
@@ -414,6 +414,16 @@ fn edge_requests(rig: &Rig) {
         json!({"cmd": "watch", "decimate": max}),
         json!({"cmd": "dictionary", "part": "body"}),
     ];
+    // Ids as a JavaScript client makes them (Math.random(), Date.now() / 1000): echoed
+    // to the last digit, or the client cannot match its replies.
+    for id in
+        [json!(0.30000000000000004), json!(4.573708603735203e49), json!(0.8922190751552968), json!(1765938153.123)]
+    {
+        let line = json!({"cmd": "takes", "id": id}).to_string();
+        q.wr.write_all(format!("{line}\n").as_bytes()).expect("write");
+        let reply = q.reply(false).expect("reply");
+        assert_eq!(reply["id"].to_string(), id.to_string(), "{line} → {reply}");
+    }
     let mut id = 0u64;
     for (conn, reqs) in [(&mut c, &control[..]), (&mut q, &query[..])] {
         for r in reqs {
@@ -423,7 +433,6 @@ fn edge_requests(rig: &Rig) {
             let line = r.to_string();
             conn.wr.write_all(format!("{line}\n").as_bytes()).expect("write");
             let reply = conn.reply(true).unwrap_or_else(|| panic!("{line}: no reply\n{}", rig.log_text()));
-            eprintln!("{line} → {}", &reply.to_string()[..reply.to_string().len().min(300)]);
             if let Err(e) = check_reply(&line, Some(&json!(id)), &reply) {
                 panic!("{e}\n{}", rig.log_text());
             }
