@@ -65,6 +65,12 @@ const NAMES: &[&str] = &[
 ];
 const MODES: &[&str] = &[
     "nearest",
+    "nearest",
+    "ranked:5",
+    "within:1",
+    "exact",
+    "knn:1",
+    "ranges",
     "nearest:0",
     "nearest:-1",
     "nearest:NaN",
@@ -139,11 +145,12 @@ fn any_value() -> impl Strategy<Value = Value> {
 fn value_for(arg: &'static str) -> BoxedStrategy<Value> {
     let plausible: BoxedStrategy<Value> = match arg {
         "take" | "motion" | "from" | "to" | "cursor" | "offset" | "n" | "m" | "decimate" | "limit" => {
-            edge_int().boxed()
+            prop_oneof![2 => (1u64..25).prop_map(Value::from), 1 => edge_int()].boxed()
         }
         "part" => prop::sample::select(PARTS).prop_map(Value::from).boxed(),
         "name" => {
-            prop_oneof![prop::sample::select(NAMES).prop_map(Value::from), any_string().prop_map(Value::from)].boxed()
+            prop_oneof![3 => prop::sample::select(NAMES).prop_map(Value::from), 1 => any_string().prop_map(Value::from)]
+                .boxed()
         }
         "mode" => prop::sample::select(MODES).prop_map(Value::from).boxed(),
         "frames" | "format" | "frame" => prop::sample::select(WORDS).prop_map(Value::from).boxed(),
@@ -171,7 +178,7 @@ fn request(table: &'static [(&'static str, &'static [&'static str])]) -> impl St
             .iter()
             .map(|&a| prop::option::of(value_for(a).prop_map(move |v| (a.to_string(), v))).boxed())
             .collect();
-        let stranger = prop::option::weighted(0.1, ("[a-z]{1,8}", any_value()));
+        let stranger = prop::option::weighted(0.05, ("[a-z]{1,8}", any_value()));
         (Just(cmd), picked, stranger)
     })
     .prop_map(|(cmd, picked, stranger)| {
@@ -254,7 +261,7 @@ fn fuzz_rig() -> Rig {
         text.replace("calibration_timeout_s = 10.0", "calibration_s = 0.2\ncalibration_timeout_s = 0.4"),
     )
     .expect("config");
-    rig.sim = Some(daemon_util::start_sim(&rig.tty, 4.0, buyofu_sim::sim::Pace::Max));
+    rig.sim = Some(daemon_util::start_sim(&rig.tty, 4.0, buyofu_sim::sim::Pace::Speed(1.0)));
     rig.start_daemon();
     rig.wait_connected(Duration::from_secs(15));
     let mut c = rig.control();
@@ -288,12 +295,15 @@ fn every_command_answers_random_arguments_clearly() {
     let rig = fuzz_rig();
     // First, while the database is as the rig made it.
     edge_requests(&rig);
+    searches(&rig);
     let started = Instant::now();
     // The runner takes a Fn: the two connections are borrowed per case.
     let control = std::cell::RefCell::new(Conn::open(&rig.control_path()));
     let query = std::cell::RefCell::new(Conn::open(&rig.query_path()));
     let tally = std::cell::RefCell::new(std::collections::BTreeMap::<String, u64>::new());
-    let mut runner = TestRunner::new(PtConfig { cases: 1500, failure_persistence: None, ..PtConfig::default() });
+    // More cases for a longer hunt: BUYOFU_FUZZ_CASES=100000 cargo test --test daemon_fuzz.
+    let cases = std::env::var("BUYOFU_FUZZ_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(1500);
+    let mut runner = TestRunner::new(PtConfig { cases, failure_persistence: None, ..PtConfig::default() });
     let strategy = (any::<bool>(), request(CONTROL), request(QUERY), prop::option::of(any_value()), 0u8..8);
     let result = runner.run(&strategy, |(on_control, creq, qreq, id, mangle)| {
         let (mut obj, shared, path) =
@@ -332,7 +342,10 @@ fn every_command_answers_random_arguments_clearly() {
             return Ok(());
         }
         let r = conn.reply(watch).ok_or_else(|| TestCaseError::fail(format!("{sent}: the connection closed")))?;
-        let what = format!("{} {}", r["class"].as_str().unwrap_or("?"), r["code"].as_str().unwrap_or(""));
+        let what = match r["code"].as_str() {
+            Some(code) => code.to_string(),
+            None => r["class"].as_str().unwrap_or("?").to_string(),
+        };
         *tally.borrow_mut().entry(what).or_default() += 1;
         if mangle == 0 {
             prop_assert_eq!(&r["class"], "ERROR", "{} → {}", sent, r);
@@ -348,7 +361,7 @@ fn every_command_answers_random_arguments_clearly() {
     let mut c = rig.control();
     let s = c.ok(json!({"cmd": "status"}));
     assert_eq!(s["device"]["connected"], true, "{s}");
-    eprintln!("1500 fuzzed requests in {:.1} s: {:?}", started.elapsed().as_secs_f64(), tally.borrow());
+    eprintln!("{cases} fuzzed requests in {:.1} s: {:?}", started.elapsed().as_secs_f64(), tally.borrow());
 }
 
 /// Requests at the bounds that random draws rarely combine: ranges to the end of u64,
@@ -438,6 +451,45 @@ fn edge_requests(rig: &Rig) {
             }
         }
     }
+}
+
+/// Searches and exports that get past the argument checks: names the dictionary knows,
+/// modes that parse, parts, keys and ranges that exist, one odd value at a time.
+fn searches(rig: &Rig) {
+    let q = std::cell::RefCell::new(Conn::open(&rig.query_path()));
+    let taught =
+        prop::sample::select(&["Yoi > Hikite", "Hikite > SeikenChudanTsuki", "Hikite", "Yoi > GedanBarai"][..]);
+    let valid_part = prop::sample::select(&["head", "right_arm", "left_arm", "trunk", "legs", "body"][..]);
+    let mode = prop::sample::select(MODES);
+    let key = "[A-E\\-]{30}";
+    let strategy = (0u8..5, taught, valid_part, mode, key, 1u64..40, 0u64..30, 0u64..40);
+    let cases = std::env::var("BUYOFU_FUZZ_CASES").ok().and_then(|s| s.parse::<u32>().ok()).map_or(300, |n| n / 5);
+    let tally = std::cell::RefCell::new(std::collections::BTreeMap::<String, u64>::new());
+    let mut runner = TestRunner::new(PtConfig { cases, failure_persistence: None, ..PtConfig::default() });
+    let result = runner.run(&strategy, |(what, name, part, mode, key, limit, a, b)| {
+        let req = match what {
+            0 => json!({"cmd": "search", "name": name, "part": part, "mode": mode, "limit": limit}),
+            1 => json!({"cmd": "search.like", "motion": a, "part": part, "mode": mode, "limit": limit}),
+            2 => json!({"cmd": "search.key", "key": key, "part": part, "mode": mode, "limit": limit}),
+            3 => json!({"cmd": "search", "name": name, "mode": mode, "take": 1}),
+            _ => json!({"cmd": "export", "take": 1, "from": a, "to": b,
+                        "format": if limit % 2 == 0 { "bvh" } else { "csv" },
+                        "frame": if a % 2 == 0 { "raw" } else { "standardized" }}),
+        };
+        let mut line = req.to_string();
+        line.truncate(line.len() - 1);
+        line.push_str(",\"id\":7}\n");
+        let mut q = q.borrow_mut();
+        q.wr.write_all(line.as_bytes()).map_err(|e| TestCaseError::fail(e.to_string()))?;
+        let r = q.reply(false).ok_or_else(|| TestCaseError::fail(format!("{line}: connection closed")))?;
+        let what = r["code"].as_str().or(r["class"].as_str()).unwrap_or("?").to_string();
+        *tally.borrow_mut().entry(what).or_default() += 1;
+        check_reply(line.trim_end(), Some(&json!(7)), &r)
+    });
+    if let Err(e) = result {
+        panic!("{e}\n{}", rig.log_text());
+    }
+    eprintln!("{cases} searches and exports: {:?}", tally.borrow());
 }
 
 /// One random request of the soak: the shapes clients send, good and bad, cheap enough
