@@ -174,10 +174,8 @@ fn read_all(s: &Store, take: TakeId) -> Vec<(u64, Frame)> {
     let _ = s.frame_count(take);
     let _ = s.motions_of_take(take);
     if let Ok(it) = s.all_motions() {
-        for m in it {
-            if let Ok(m) = m {
-                let _ = s.name_history(m.id);
-            }
+        for m in it.flatten() {
+            let _ = s.name_history(m.id);
         }
     }
     let mut good = Vec::new();
