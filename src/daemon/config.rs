@@ -383,9 +383,10 @@ impl Config {
         if !(c.still_angle_deg.is_finite() && c.still_angle_deg > 0.0) {
             return bad(format!("capture.still_angle_deg = {}: must be positive", c.still_angle_deg));
         }
-        if !(c.calibration_timeout_s.is_finite() && c.calibration_timeout_s >= c.calibration_s) {
+        // Bounded: the pipeline thread waits this long as a Duration (1e300 s panicked it).
+        if !(c.calibration_timeout_s >= c.calibration_s && c.calibration_timeout_s <= 3600.0) {
             return bad(format!(
-                "capture.calibration_timeout_s = {}: must be at least calibration_s",
+                "capture.calibration_timeout_s = {}: must be at least calibration_s and at most 3600",
                 c.calibration_timeout_s
             ));
         }
@@ -403,6 +404,14 @@ impl Config {
             ));
         }
         self.pipeline().validate().map_err(|e| ConfigError::Invalid(format!("pipeline: {e}")))?;
+        // The live history is allocated whole: a negative one kept 2 frames (no motion was
+        // ever keyed), a huge one could not be allocated.
+        let h = self.pipeline.history_s as f64;
+        if !(h >= 1.0 && h * t.fps <= MAX_HISTORY_FRAMES) {
+            return bad(format!(
+                "pipeline.history_s = {h}: at least 1 s, and at most {MAX_HISTORY_FRAMES} frames at tracker.fps"
+            ));
+        }
         let s = &self.search;
         if !(s.threshold.is_finite() && s.threshold >= 0.0) {
             return bad(format!("search.threshold = {}: a variance in levels², ≥ 0", s.threshold));
@@ -414,6 +423,9 @@ impl Config {
         Ok(())
     }
 }
+
+/// The most frames of live history (`pipeline.history_s` × `tracker.fps`): an hour at 60 fps.
+const MAX_HISTORY_FRAMES: f64 = 216_000.0;
 
 /// The keys a set-up section's default serializes to.
 fn known_keys<T: Serialize>(v: &T) -> Vec<String> {
