@@ -551,6 +551,28 @@ fn garbage(rng: &mut SmallRng) -> String {
     }
 }
 
+/// Reads a watching connection until `soaking` turns false: the FRAMEs pushed, and the
+/// events it was told it missed (`LAG`).
+fn watch_until(w: &mut Conn, soaking: &std::sync::atomic::AtomicBool) -> (u64, u64) {
+    w.rd.get_ref().set_read_timeout(Some(Duration::from_millis(200))).expect("timeout");
+    let (mut frames, mut lagged) = (0, 0);
+    let mut line = String::new();
+    while soaking.load(std::sync::atomic::Ordering::Relaxed) {
+        // A timeout keeps what was read of the line; the next call completes it.
+        match w.rd.read_line(&mut line) {
+            Ok(0) => panic!("the watcher was disconnected"),
+            Ok(_) => {
+                frames += line.starts_with("{\"class\":\"FRAME\"") as u64;
+                lagged += line.starts_with("{\"class\":\"LAG\"") as u64;
+                line.clear();
+            }
+            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+            Err(e) => panic!("watcher: {e}"),
+        }
+    }
+    (frames, lagged)
+}
+
 const SOAK_REQUESTS: u64 = 100_000;
 /// Connections per socket, each with this many requests in flight.
 const SOAK_CONNS: u64 = 3;
@@ -599,9 +621,15 @@ fn soak_of_random_requests_keeps_capture_at_full_rate() {
     let dev = |q: &mut daemon_util::Client| q.ok(json!({"cmd": "devices"}))["devices"][0].clone();
     let before = dev(&mut q);
     let stored_before = c.ok(json!({"cmd": "status"}))["take"]["frames"].as_u64().expect("a take is open");
+    // A watcher of standardized frames all along: it must get every frame, none skipped.
+    let mut w = Conn::open(&rig.query_path());
+    w.wr.write_all(b"{\"cmd\":\"watch\",\"frames\":\"standardized\",\"id\":1}\n").expect("watch");
+    assert_eq!(w.reply(true).expect("watch reply")["class"], "ACK");
+    let soaking = std::sync::atomic::AtomicBool::new(true);
     let t0 = Instant::now();
     let per_conn = SOAK_REQUESTS.div_ceil(2 * SOAK_CONNS);
-    let results: Vec<Result<u64, String>> = std::thread::scope(|s| {
+    let (results, watched) = std::thread::scope(|s| {
+        let watcher = s.spawn(|| watch_until(&mut w, &soaking));
         let handles: Vec<_> = (0..2 * SOAK_CONNS)
             .map(|k| {
                 let control = k % 2 == 0;
@@ -609,7 +637,9 @@ fn soak_of_random_requests_keeps_capture_at_full_rate() {
                 s.spawn(move || soak_conn(&path, control, k + 1, per_conn))
             })
             .collect();
-        handles.into_iter().map(|h| h.join().expect("soak thread")).collect()
+        let results: Vec<Result<u64, String>> = handles.into_iter().map(|h| h.join().expect("soak thread")).collect();
+        soaking.store(false, std::sync::atomic::Ordering::Relaxed);
+        (results, watcher.join().expect("watcher"))
     });
     let elapsed = t0.elapsed().as_secs_f64();
     let after = dev(&mut q);
@@ -625,9 +655,11 @@ fn soak_of_random_requests_keeps_capture_at_full_rate() {
     let fps = frames as f64 / elapsed;
     let configured = after["configured_fps"].as_f64().unwrap();
     eprintln!(
-        "soak: {total} requests in {elapsed:.1} s ({:.0}/s) on {} connections; capture {fps:.2} fps of {configured}",
+        "soak: {total} requests in {elapsed:.1} s ({:.0}/s) on {} connections; capture {fps:.2} fps of {configured}; \
+         {} frames pushed to a watcher",
         total as f64 / elapsed,
-        2 * SOAK_CONNS
+        2 * SOAK_CONNS,
+        watched.0
     );
     // Full rate: the daemon polls once a frame period whatever the sockets do (5% for
     // the edges of the measurement), nothing dropped on the way, every frame stored.
@@ -635,6 +667,9 @@ fn soak_of_random_requests_keeps_capture_at_full_rate() {
     assert_eq!(after["overflow"], before["overflow"], "frames dropped between link and pipeline: {after}");
     assert_eq!(after["reconnects"], before["reconnects"], "{after}");
     assert_eq!(status["take"]["id"], 1, "the take stayed open: {status}");
+    let (got, lagged) = watched;
+    assert_eq!(lagged, 0, "the watcher was told LAG");
+    assert!(got + 2 >= frames, "{frames} frames captured, {got} pushed to the watcher");
     let stored = status["take"]["frames"].as_u64().unwrap() - stored_before;
     assert!(stored + 2 >= frames, "{frames} frames received, {stored} stored");
 }
