@@ -85,25 +85,26 @@ if [ -d "$data" ]; then
   done
   # Continuous (issue 12): each rotation's database session joined into one take, boundaries
   # detected, names searched as time ranges, IoU >= 0.5; reject distance chosen on the teachers.
-  echo "== Shorin-ryu, continuous takes (buyofu eval --continuous, default key, IoU >= 0.5)"
+  echo "== Shorin-ryu, continuous takes (buyofu eval --continuous --choose: key and reject chosen on the teachers, IoU >= 0.5)"
   : > "$tmp/cont"
   for rot in "1 2 3" "1 3 2" "2 3 1"; do
     set -- $rot
+    echo "continuous: choosing for database session $3 on sessions $1 and $2 ..." >&2
     printf '%s\t%s,%s\t' "$3" "$1" "$2" >> "$tmp/cont"
-    "$bin" eval --continuous --json --teacher "$tmp/shorin$1.tsv" --teacher "$tmp/shorin$2.tsv" \
+    "$bin" eval --continuous --choose --json --teacher "$tmp/shorin$1.tsv" --teacher "$tmp/shorin$2.tsv" \
       --database "$tmp/shorin$3.tsv" 2>/dev/null >> "$tmp/cont"
   done
   python3 - "$tmp/cont" <<'PY'
 import json, sys
 rows = [line.split("\t", 2) for line in open(sys.argv[1])]
-print(f"{'db':<3} {'teachers':<9} {'recall':>6} {'prec.':>6} {'mAP':>6} {'reject':>7}")
+print(f"{'db':<3} {'teachers':<9} {'recall':>6} {'prec.':>6} {'mAP':>6} {'reject':>7}  chosen key")
 for db, teachers, js in rows:
-    r = json.loads(js)
-    print(f"{db:<3} {teachers:<9} {r['recall']:>6.3f} {r['precision']:>6.3f} {r['map']:>6.3f} {r['reject'] or 0:>7.3f}")
-mean = lambda k: sum(json.loads(js)[k] for _, _, js in rows) / len(rows)
+    o = json.loads(js)
+    r = o["report"]
+    print(f"{db:<3} {teachers:<9} {r['recall']:>6.3f} {r['precision']:>6.3f} {r['map']:>6.3f} {r['reject'] or 0:>7.3f}  {o['chosen']['key']}")
+mean = lambda k: sum(json.loads(js)["report"][k] for _, _, js in rows) / len(rows)
 print(f"{'mean':<13} {mean('recall'):>6.3f} {mean('precision'):>6.3f} {mean('map'):>6.3f}")
 PY
-
   echo "== Shorin-ryu, settings chosen per rotation on its teacher sessions only"
   python3 - "$tmp/chosen" <<'PY'
 import json, sys

@@ -11,6 +11,7 @@
 //! and precision over all, average precision per name (over its hits ranked by distance,
 //! divided by its appearances) and their mean.
 
+use crate::frame::Frame;
 use crate::labels::{self, LabelError, LabelRow};
 use crate::name::Name;
 use crate::part::Part;
@@ -19,8 +20,8 @@ use crate::range::Standardized;
 use crate::recording::{self, RecordingError};
 use crate::search::ranges::{self, BodyKeyer, Exemplar, RangeHit, RangeSearch};
 pub use crate::search::ranges::{Windows, CLUSTER_TOL};
-use crate::segment::DetectorConfig;
 use crate::site::SiteMap;
+use crate::standardize::Calibration;
 use crate::standardize::StandardModel;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -121,32 +122,57 @@ pub fn exemplars(
     Ok(out)
 }
 
-/// A database label file's rows joined into one take: standardized frames and the truth.
+/// A continuous take to search: raw frames (30 fps, the default sensor order), the
+/// calibration they are standardized with, and the truth.
+#[derive(Clone, Debug)]
+pub struct JoinedTake {
+    pub frames: Vec<Frame>,
+    pub calibration: Calibration,
+    pub truth: Vec<Truth>,
+}
+
+impl JoinedTake {
+    /// A database label file's rows joined into one take, end to end, with the first row's
+    /// calibration; each row is a truth range.
+    pub fn of_labels(path: &Path) -> Result<JoinedTake, ContinuousError> {
+        let mut frames = Vec::new();
+        let mut truth = Vec::new();
+        let mut cal = None;
+        for r in read_rows(path)? {
+            let rec = row_frames(&r)?;
+            cal.get_or_insert(rec.calibration);
+            let start = frames.len() as u64;
+            frames.extend(rec.frames);
+            truth.push(Truth { name: Name::canonical(&r.name), start, end: frames.len() as u64 });
+        }
+        let calibration = cal.ok_or_else(|| ContinuousError::Setup(format!("{}: no rows", path.display())))?;
+        Ok(JoinedTake { frames, calibration, truth })
+    }
+
+    fn standardized(&self, cfg: &PipelineConfig, model: &StandardModel) -> Standardized {
+        Standardized::of_frames(&self.frames, self.calibration, &SiteMap::default(), cfg.upper_frame, model)
+    }
+}
+
+/// A database label file's rows joined into one take ([`JoinedTake::of_labels`]):
+/// standardized frames and the truth.
 pub fn join(
     path: &Path,
     cfg: &PipelineConfig,
     model: &StandardModel,
 ) -> Result<(Standardized, Vec<Truth>), ContinuousError> {
-    let mut raw = Vec::new();
-    let mut truth = Vec::new();
-    let mut cal = None;
-    for r in read_rows(path)? {
-        let rec = row_frames(&r)?;
-        cal.get_or_insert(rec.calibration);
-        let start = raw.len() as u64;
-        raw.extend(rec.frames);
-        truth.push(Truth { name: Name::canonical(&r.name), start, end: raw.len() as u64 });
-    }
-    let cal = cal.ok_or_else(|| ContinuousError::Setup(format!("{}: no rows", path.display())))?;
-    Ok((Standardized::of_frames(&raw, cal, &SiteMap::default(), cfg.upper_frame, model), truth))
+    let take = JoinedTake::of_labels(path)?;
+    Ok((take.standardized(cfg, model), take.truth))
 }
 
 /// The cut points of a take: every part's detected boundaries together, and every `grid`
-/// frames (0: none) where the detector may have missed one ([`ranges::cut_points`]).
-pub fn cut_points(frames: &Standardized, detector: &DetectorConfig, grid: u64) -> Vec<u64> {
+/// frames (0: none) where the detector may have missed one ([`ranges::cut_points`]). Each
+/// part's detector watches the part's key sites, as the daemon's pipeline does, so that a
+/// take searched live and offline is cut alike.
+pub fn cut_points(frames: &Standardized, cfg: &PipelineConfig, grid: u64) -> Vec<u64> {
     let mut all = Vec::new();
     for p in Part::ALL {
-        all.extend(crate::segment::detect(detector, FPS, p.default_sites(), frames.as_slice()));
+        all.extend(crate::segment::detect(&cfg.detector, FPS, cfg.sites.of(p), frames.as_slice()));
     }
     ranges::cut_points(all, frames.len() as u64, grid)
 }
@@ -261,22 +287,35 @@ impl Setting<'_> {
         database: &[PathBuf],
         progress: &mut impl FnMut(&Path, usize),
     ) -> Result<Searched, ContinuousError> {
+        let mut out = self.searcher(teachers)?;
+        for d in database {
+            let take = JoinedTake::of_labels(d)?;
+            let n = self.add(&mut out, &take);
+            progress(d, n);
+        }
+        Ok(out)
+    }
+
+    /// No take searched yet, with the teacher files' motions.
+    fn searcher(&self, teachers: &[PathBuf]) -> Result<Searched, ContinuousError> {
         let (keyer, cfg, model) = (self.keyer, self.cfg, self.model);
         let search = self.w.apply(RangeSearch::new(exemplars(teachers, keyer, cfg, model)?, keyer));
         if search.exemplars.is_empty() {
             return Err(ContinuousError::Setup("the teacher files give no motion to compare with".into()));
         }
-        let mut out = Searched { search, takes: Vec::new(), frames: 0, cuts: 0 };
-        for d in database {
-            let (std, truth) = join(d, cfg, model)?;
-            let cuts = cut_points(&std, &cfg.detector, self.w.grid);
-            out.frames += std.len() as u64;
-            out.cuts += cuts.len();
-            let windows = out.search.windows(&cuts, |a, b| keyer.key(&std, a, b));
-            progress(d, windows.len());
-            out.takes.push(Take { cuts, windows, truth });
-        }
-        Ok(out)
+        Ok(Searched { search, takes: Vec::new(), frames: 0, cuts: 0 })
+    }
+
+    /// Cuts `take`, keys its windows into `out`; the windows keyed.
+    fn add(&self, out: &mut Searched, take: &JoinedTake) -> usize {
+        let std = take.standardized(self.cfg, self.model);
+        let cuts = cut_points(&std, self.cfg, self.w.grid);
+        out.frames += std.len() as u64;
+        out.cuts += cuts.len();
+        let windows = out.search.windows(&cuts, |a, b| self.keyer.key(&std, a, b));
+        let n = windows.len();
+        out.takes.push(Take { cuts, windows, truth: take.truth.clone() });
+        n
     }
 
     /// Leave-one-teacher-out: every ordered pair of teacher files, one the teachers, the
@@ -303,20 +342,21 @@ impl Setting<'_> {
 
 /// The reject distance that maximizes the mean (recall + precision) / 2 over the runs, and
 /// that mean (None: keeping every hit is best). Candidates: the distances of the hits found
-/// without one; ties go to the larger distance.
+/// without one; of several that score alike, the middle one.
 fn best_reject(runs: &[Searched], min_iou: f32) -> (Option<f32>, f64) {
     let mut candidates: Vec<f32> = runs.iter().flat_map(|r| r.hits(None, min_iou)).map(|h| h.0.distance).collect();
     candidates.sort_by(f32::total_cmp);
     candidates.dedup();
     let score = |tau: Option<f32>| runs.iter().map(|r| r.score(tau, min_iou)).sum::<f64>() / runs.len().max(1) as f64;
-    let mut best = (None, score(None));
-    for t in candidates.into_iter().rev() {
-        let s = score(Some(t));
-        if s > best.1 {
-            best = (Some(t), s);
-        }
+    let all = score(None);
+    let scored: Vec<(f32, f64)> = candidates.into_iter().map(|t| (t, score(Some(t)))).collect();
+    let best = scored.iter().map(|c| c.1).fold(all, f64::max);
+    if best <= all {
+        return (None, all);
     }
-    best
+    // The middle of the candidates that score best: neither the loosest nor the tightest.
+    let tied: Vec<f32> = scored.iter().filter(|c| c.1 >= best).map(|c| c.0).collect();
+    (Some(tied[tied.len() / 2]), best)
 }
 
 /// How hits are thresholded.
@@ -409,18 +449,55 @@ pub fn evaluate(
         Reject::Teachers => best_reject(&setting.teacher_runs(teachers, &mut progress)?, min_iou).0,
     };
     let run = setting.search(teachers, database, &mut progress)?;
+    Ok(run.report(tau, min_iou, database.len(), cfg))
+}
+
+/// The evaluation of takes given as frames (a take recorded live, say) at a fixed reject
+/// distance: what [`evaluate`] does with the takes it joins.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_takes(
+    teachers: &[PathBuf],
+    takes: &[JoinedTake],
+    cfg: &PipelineConfig,
+    model: &StandardModel,
+    min_iou: f32,
+    reject: Option<f32>,
+    w: Windows,
+) -> Result<ContinuousReport, ContinuousError> {
+    let keyer = keyer_of(cfg, model)?;
+    let setting = Setting { keyer: &keyer, cfg, model, w };
+    let mut run = setting.searcher(teachers)?;
+    for t in takes {
+        setting.add(&mut run, t);
+    }
+    Ok(run.report(reject, min_iou, takes.len(), cfg))
+}
+
+impl Searched {
+    /// Table 1 of the hits at `reject`.
+    fn report(&self, reject: Option<f32>, min_iou: f32, takes: usize, cfg: &PipelineConfig) -> ContinuousReport {
+        let mut r = score_hits(self.hits(reject, min_iou), self.truth(), min_iou);
+        (r.takes, r.frames, r.cuts, r.reject, r.key) = (takes, self.frames, self.cuts, reject, key_text(cfg));
+        r
+    }
+}
+
+/// Table 1 of hits, each marked correct ([`match_hits`]), against the truth of their takes;
+/// the report's takes, frames, cuts, reject and key are left for the caller.
+pub fn score_hits<'a>(
+    hits: impl IntoIterator<Item = (RangeHit, bool)>,
+    truth: impl IntoIterator<Item = &'a Truth>,
+    min_iou: f32,
+) -> ContinuousReport {
     // name → (appearances, scored hits)
     let mut per_name: BTreeMap<String, (usize, Vec<(f32, bool)>)> = BTreeMap::new();
-    for t in run.truth() {
+    for t in truth {
         per_name.entry(t.name.clone()).or_default().0 += 1;
     }
-    for (h, ok) in run.hits(tau, min_iou) {
+    for (h, ok) in hits {
         per_name.entry(h.name).or_default().1.push((h.distance, ok));
     }
-    let mut r = report(per_name, min_iou, database.len(), run.frames, run.cuts);
-    r.reject = tau;
-    r.key = key_text(cfg);
-    Ok(r)
+    report(per_name, min_iou, 0, 0, 0)
 }
 
 fn report(

@@ -54,12 +54,15 @@ impl Windows {
 }
 
 /// The cut points of a take of `len` frames: the `boundaries` of all parts together (in
-/// any order), and every `grid` frames (0: none) where a boundary may be missing,
-/// clustered within [`CLUSTER_TOL`], with the take's first frame (0) and its end.
+/// any order, repeats counting once: a stored motion's end is the next one's start), and
+/// every `grid` frames (0: none) where a boundary may be missing, clustered within
+/// [`CLUSTER_TOL`], with the take's first frame (0) and its end.
 pub fn cut_points(mut boundaries: Vec<u64>, len: u64, grid: u64) -> Vec<u64> {
     if let Some(steps) = len.checked_div(grid) {
         boundaries.extend((1..steps).map(|k| k * grid));
     }
+    boundaries.sort_unstable();
+    boundaries.dedup();
     let mut cuts = vec![0];
     cuts.extend(crate::segment::eval::cluster(boundaries, CLUSTER_TOL).into_iter().filter(|&c| c > 0 && c < len));
     cuts.push(len);
@@ -324,6 +327,9 @@ mod tests {
         assert_eq!(cut_points(vec![31, 12, 10], 40, 0), [0, 10, 31, 40]);
         assert_eq!(cut_points(vec![22], 40, 10), [0, 10, 20, 30, 40]);
         assert_eq!(cut_points(Vec::new(), 0, 5), [0]);
+        // A boundary given twice (the end of one stored motion, the start of the next) or
+        // by several parts counts once: the same cuts as the set.
+        assert_eq!(cut_points(vec![12, 12, 12, 10, 15, 31], 40, 5), cut_points(vec![10, 12, 15, 31], 40, 5));
     }
 
     fn named(a: u64, b: u64, name: &str, d: f32) -> RangeHit {

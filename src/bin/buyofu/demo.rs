@@ -387,6 +387,8 @@ fn demo(a: &Args, scene: &mut Scene, sim_bin: &Path, daemon_bin: &Path, started:
             *wanted.entry((t.clone(), m.part)).or_default() += 1;
         }
     }
+    // A search offline keys as the daemon on the demo's configuration would.
+    let settings = crate::offline::settings(Some(&config))?;
     let mut by_name: BTreeMap<String, Row> = BTreeMap::new();
     for ((name, part), appearances) in &wanted {
         let r = match (&mut query, &offline) {
@@ -399,7 +401,7 @@ fn demo(a: &Args, scene: &mut Scene, sim_bin: &Path, daemon_bin: &Path, started:
                     ("limit", Some(json!(1000))),
                 ],
             )),
-            (None, Some(store)) => offline_search(store, name, *part, &a.mode),
+            (None, Some(store)) => offline_search(store, name, *part, &a.mode, &settings),
             (None, None) => unreachable!("one way to search"),
         };
         let hits: Vec<u64> = match r {
@@ -477,7 +479,13 @@ fn print_table(r: &Report) {
 }
 
 /// One search on the database itself, its errors coded as the daemon's.
-fn offline_search(store: &buyofu::store::Store, name: &str, part: Part, mode: &str) -> Result<Value, ClientError> {
+fn offline_search(
+    store: &buyofu::store::Store,
+    name: &str,
+    part: Part,
+    mode: &str,
+    settings: &(buyofu::pipeline::PipelineConfig, buyofu::standardize::StandardModel),
+) -> Result<Value, ClientError> {
     let q = crate::online::SearchQuery {
         name: Some(name.into()),
         like: None,
@@ -488,9 +496,11 @@ fn offline_search(store: &buyofu::store::Store, name: &str, part: Part, mode: &s
         limit: Some(usize::MAX),
         json: true,
     };
-    crate::search::search(store, &q).map_err(|e| match e.downcast_ref::<buyofu::daemon::protocol::ProtoError>() {
-        Some(p) => ClientError::Refused { code: p.code.as_str().into(), message: p.message.clone() },
-        None => ClientError::Refused { code: "internal".into(), message: format!("{e:#}") },
+    crate::search::search(store, &q, settings).map_err(|e| {
+        match e.downcast_ref::<buyofu::daemon::protocol::ProtoError>() {
+            Some(p) => ClientError::Refused { code: p.code.as_str().into(), message: p.message.clone() },
+            None => ClientError::Refused { code: "internal".into(), message: format!("{e:#}") },
+        }
     })
 }
 

@@ -45,16 +45,11 @@ pub struct Args {
     out: PathBuf,
 }
 
-/// The pipeline's rate and standardization (an offline database stores only its key
-/// parameters, which export does not use; a daemon with the default configuration uses
-/// the same).
-fn settings() -> (PipelineConfig, StandardModel) {
-    (PipelineConfig::default(), StandardModel::default())
-}
-
 /// Where exports come from: the database itself, or a running daemon.
 pub enum Source {
-    Offline(Store),
+    /// The database, with the configuration's rate and standardization
+    /// ([`crate::offline::settings`]: what a daemon on it uses).
+    Offline(Store, PipelineConfig, StandardModel),
     Online(Client),
 }
 
@@ -63,10 +58,7 @@ impl Source {
     /// name); the path written.
     pub fn export(&mut self, what: What, format: Format, kind: FrameKind, out: &Path) -> anyhow::Result<PathBuf> {
         match self {
-            Source::Offline(store) => {
-                let (cfg, model) = settings();
-                Ok(export::export(store, what, format, kind, &cfg, &model, out)?)
-            }
+            Source::Offline(store, cfg, model) => Ok(export::export(store, what, format, kind, cfg, model, out)?),
             Source::Online(c) => online(c, what, format, kind, out),
         }
     }
@@ -155,7 +147,10 @@ pub fn run(a: Args, s: &SocketArgs) -> anyhow::Result<ExitCode> {
         (None, None) => anyhow::bail!("export: give --take or --motion"),
     };
     let mut src = match &a.db {
-        Some(db) => Source::Offline(crate::offline::open_store(db)?),
+        Some(db) => {
+            let (cfg, model) = crate::offline::settings(s.config.as_deref())?;
+            Source::Offline(crate::offline::open_store(db)?, cfg, model)
+        }
         None => Source::Online(s.connect(Socket::Query)?),
     };
     let path = src.export(what, a.format, a.frame, &a.out)?;

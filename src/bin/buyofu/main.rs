@@ -171,13 +171,15 @@ fn run(command: Command, s: &SocketArgs) -> anyhow::Result<ExitCode> {
                 json: a.json,
             };
             match (a.db, a.export) {
-                (Some(db), Some(dir)) => search::run_export(&db, q, &dir, a.export_format, a.export_frame),
-                (Some(db), None) => search::run(&db, q),
+                (Some(db), Some(dir)) => {
+                    search::run_export(&db, q, &dir, a.export_format, a.export_frame, s.config.as_deref())
+                }
+                (Some(db), None) => search::run(&db, q, s.config.as_deref()),
                 (None, Some(dir)) => online::search_export(q, s, &dir, a.export_format, a.export_frame),
                 (None, None) => online::search(q, s),
             }
         }
-        Command::Import(a) => offline::import(a),
+        Command::Import(a) => offline::import(a, s.config.as_deref()),
         Command::Inspect(a) => inspect::run(a),
         Command::Export(a) => export::run(a, s),
         Command::Motions(a) => match a.db.clone() {
@@ -188,7 +190,7 @@ fn run(command: Command, s: &SocketArgs) -> anyhow::Result<ExitCode> {
             ),
         },
         Command::Rekey(a) => match a.db.clone() {
-            Some(db) => offline::rekey(&db, a),
+            Some(db) => offline::rekey(&db, a, s.config.as_deref()),
             None => online::rekey(a.n, a.m, a.json, s),
         },
         Command::Dictionary(a) => match (&a.db, a.action) {

@@ -109,11 +109,26 @@ fn bar(len: u64, what: &str) -> ProgressBar {
     b
 }
 
-/// The pipeline settings of the database (its n, m and ranges once set), else the defaults.
-fn pipeline_for(store: &Store, model: &StandardModel) -> anyhow::Result<PipelineConfig> {
-    let mut cfg = PipelineConfig::default();
+/// The pipeline settings and standard model of the configuration (`--config`, else
+/// /etc/buyofu/buyofu.toml if it exists, else the built-in defaults), as the daemon reads
+/// them: offline commands key, cut and standardize as a daemon on that configuration does.
+pub fn settings(config: Option<&Path>) -> anyhow::Result<(PipelineConfig, StandardModel)> {
+    let (c, _) = buyofu::daemon::config::Config::load_default(config)?;
+    Ok((c.pipeline(), c.standard_model()?))
+}
+
+/// The configuration's pipeline settings with the database's n, m and ranges once set (a
+/// new database takes the configuration's), as the daemon does.
+fn pipeline_for(store: &Store, mut cfg: PipelineConfig, model: &StandardModel) -> anyhow::Result<PipelineConfig> {
     match store.params()? {
         Some((p, r)) => {
+            if (p.n, p.m) != (cfg.n, cfg.m) || cfg.ranges.is_some_and(|cr| cr != r) {
+                eprintln!(
+                    "note: the database is keyed with n = {}, m = {} (and its ranges); the configuration's differ: \
+                     the database's are used (change them with rekey)",
+                    p.n, p.m
+                );
+            }
             cfg.n = p.n;
             cfg.m = p.m;
             cfg.ranges = Some(r);
@@ -123,12 +138,12 @@ fn pipeline_for(store: &Store, model: &StandardModel) -> anyhow::Result<Pipeline
     Ok(cfg)
 }
 
-pub fn import(a: ImportArgs) -> anyhow::Result<ExitCode> {
+pub fn import(a: ImportArgs, config: Option<&Path>) -> anyhow::Result<ExitCode> {
     let jobs = import::plan_with(&a.files, a.labels.as_deref(), a.sites.as_deref())?;
     anyhow::ensure!(!jobs.is_empty(), "nothing to import: name files or directories, or a label file that names them");
+    let (base, model) = settings(config)?;
     let store = open_store(&a.db)?;
-    let model = StandardModel::default();
-    let cfg = pipeline_for(&store, &model)?;
+    let cfg = pipeline_for(&store, base, &model)?;
     let importer = Importer { store: &store, cfg: &cfg, model: &model, names: true };
     // Each file on its own: read and checked whole before anything of it is stored, a
     // failure reported and the next file taken.
@@ -185,11 +200,11 @@ pub fn motions(db: &Path, a: MotionsArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-pub fn rekey(db: &Path, a: RekeyArgs) -> anyhow::Result<ExitCode> {
+pub fn rekey(db: &Path, a: RekeyArgs, config: Option<&Path>) -> anyhow::Result<ExitCode> {
     let params = KeyParams::new(a.n, a.m)?;
+    let (base, model) = settings(config)?;
     let store = open_store(db)?;
-    let model = StandardModel::default();
-    let cfg = pipeline_for(&store, &model)?;
+    let cfg = pipeline_for(&store, base, &model)?;
     let ranges = cfg.ranges_or_default(&model);
     let progress = bar(store.motion_count() as u64, "re-keying");
     let report =

@@ -22,9 +22,10 @@ use std::sync::Arc;
 /// Hits shown unless `--limit` says otherwise.
 const DEFAULT_LIMIT: usize = 100;
 
-pub fn run(db: &Path, q: SearchQuery) -> anyhow::Result<ExitCode> {
+pub fn run(db: &Path, q: SearchQuery, config: Option<&Path>) -> anyhow::Result<ExitCode> {
+    let settings = crate::offline::settings(config)?;
     let store = crate::offline::open_store(db)?;
-    let v = search(&store, &q)?;
+    let v = search(&store, &q, &settings)?;
     crate::show::emit(&v, q.json, crate::show::search);
     Ok(ExitCode::SUCCESS)
 }
@@ -36,17 +37,22 @@ pub fn run_export(
     dir: &Path,
     format: buyofu::export::Format,
     kind: buyofu::export::FrameKind,
+    config: Option<&Path>,
 ) -> anyhow::Result<ExitCode> {
+    let (cfg, model) = crate::offline::settings(config)?;
     let store = crate::offline::open_store(db)?;
-    let v = search(&store, &q)?;
+    let settings = (cfg, model);
+    let v = search(&store, &q, &settings)?;
     crate::show::emit(&v, q.json, crate::show::search);
-    let files = crate::export::hits(&mut crate::export::Source::Offline(store), &v, dir, format, kind)?;
+    let (cfg, model) = settings;
+    let files = crate::export::hits(&mut crate::export::Source::Offline(store, cfg, model), &v, dir, format, kind)?;
     eprintln!("exported {} hits into {}", files.len(), dir.display());
     Ok(ExitCode::SUCCESS)
 }
 
 /// The `SEARCH` object for a query; a refusal is a [`ProtoError`] (downcast to tell codes).
-pub fn search(store: &Store, q: &SearchQuery) -> anyhow::Result<Value> {
+/// `settings`: the configuration's pipeline and standard model ([`crate::offline::settings`]).
+pub fn search(store: &Store, q: &SearchQuery, settings: &(PipelineConfig, StandardModel)) -> anyhow::Result<Value> {
     let target = match q.part.as_deref() {
         None => None,
         Some("body") => Some(Target::Body),
@@ -57,11 +63,11 @@ pub fn search(store: &Store, q: &SearchQuery) -> anyhow::Result<Value> {
     let index = Index::from_store(store).context("building the search index")?;
     let dict = Dictionary::open(store, DEFAULT_THRESHOLD).context("opening the motion-word dictionary")?;
     let teachers = || Teachers::from_store(store).map(Arc::new).map_err(ProtoError::internal);
-    // The daemon's default configuration, as export uses: an offline database stores only
-    // its key parameters (which the keyer takes from the index).
-    let (cfg, model) = (PipelineConfig::default(), StandardModel::default());
-    let keyer = daemon_search::body_keyer(&index, &cfg, &model);
-    let keying = StoredKeyer { keyer: &keyer, upper: cfg.upper_frame, model: &model };
+    // The configuration's sites and ranges; the key parameters the keyer takes from the
+    // index (the database's).
+    let (cfg, model) = settings;
+    let keyer = daemon_search::body_keyer(&index, cfg, model);
+    let keying = StoredKeyer { keyer: &keyer, upper: cfg.upper_frame, model };
     let exemplars = || {
         let t = Teachers::from_store(store).map_err(ProtoError::internal)?;
         store_exemplars(store, &t, keying).map(Arc::new).map_err(ProtoError::from)
