@@ -32,7 +32,7 @@ pub struct LinkConfig {
     pub baud: u32,
     /// Receivers (Flock) or stations (Liberty) expected.
     pub sensors: usize,
-    /// FrameSide per second when polling.
+    /// Frames per second when polling.
     pub fps: f64,
     pub mode: Mode,
     pub waits: Waits,
@@ -97,7 +97,7 @@ impl LinkConfig {
     }
 }
 
-/// What the link tells the pipeline. FrameSide travel by value: boxing them would allocate
+/// What the link tells the pipeline. Frames travel by value: boxing them would allocate
 /// per frame on the real-time path.
 #[derive(Clone, Debug, PartialEq)]
 #[allow(clippy::large_enum_variant)]
@@ -112,9 +112,10 @@ pub enum LinkEvent {
 pub enum DeviceNotice {
     /// The start-up dialogue finished; frames follow.
     Connected { port: String, detail: String },
-    /// The port vanished or the device stalled; the link is retrying.
+    /// The port vanished or the device stalled; the link is retrying (one per loss, however
+    /// many attempts the return takes).
     Lost { port: String, reason: String },
-    /// FrameSide flow again after a loss.
+    /// Frames flow again after a loss (one per return).
     Reconnected { port: String },
 }
 
@@ -127,11 +128,18 @@ pub struct LinkStats {
     pub rejected_records: AtomicU64,
     pub saturated_samples: AtomicU64,
     pub reconnects: AtomicU64,
-    /// FrameSide dropped because the pipeline's channel was full.
+    /// Full start-up dialogues run (the first, and every reconnect that found the device
+    /// changed).
+    pub startups: AtomicU64,
+    /// Reconnects that found the device as the last start-up left it and went on at once.
+    pub resumes: AtomicU64,
+    /// Frames dropped because the pipeline's channel was full.
     pub overflow: AtomicU64,
     /// Utilization of the link in parts per million (the budget's figure).
     pub utilization_ppm: AtomicU64,
     last_error: Mutex<Option<String>>,
+    /// What the last start-up assumed because the device did not say.
+    assumed: Mutex<Vec<String>>,
     lexer_base: Mutex<LexerStats>,
 }
 
@@ -144,9 +152,12 @@ pub struct LinkSnapshot {
     pub rejected_records: u64,
     pub saturated_samples: u64,
     pub reconnects: u64,
+    pub startups: u64,
+    pub resumes: u64,
     pub overflow: u64,
     pub utilization: f64,
     pub last_error: Option<String>,
+    pub assumed: Vec<String>,
 }
 
 impl LinkStats {
@@ -158,9 +169,19 @@ impl LinkStats {
             rejected_records: self.rejected_records.load(Ordering::Relaxed),
             saturated_samples: self.saturated_samples.load(Ordering::Relaxed),
             reconnects: self.reconnects.load(Ordering::Relaxed),
+            startups: self.startups.load(Ordering::Relaxed),
+            resumes: self.resumes.load(Ordering::Relaxed),
             overflow: self.overflow.load(Ordering::Relaxed),
             utilization: self.utilization_ppm.load(Ordering::Relaxed) as f64 / 1e6,
             last_error: self.last_error.lock().map(|e| e.clone()).unwrap_or(None),
+            assumed: self.assumed.lock().map(|a| a.clone()).unwrap_or_default(),
+        }
+    }
+
+    fn set_assumed(&self, assumed: &[String]) {
+        if let Ok(mut a) = self.assumed.lock() {
+            a.clear();
+            a.extend_from_slice(assumed);
         }
     }
 
@@ -241,33 +262,46 @@ async fn run(
     };
     let mut backoff = cfg.backoff_initial;
     let mut ever_connected = false;
+    // The device as the last finished start-up left it: a reconnect checks it against this.
+    let mut known: Option<Session> = None;
+    // A DEVICE `lost` went out for the current outage (one per loss, not per attempt).
+    let mut lost_reported = false;
     loop {
-        let (end, had_frames, returned_log) = session(&cfg, &tx, &stats, &mut stop, log.take(), ever_connected).await;
-        log = returned_log;
-        ever_connected |= had_frames;
+        let attempt = session(&cfg, &tx, &stats, &mut stop, log.take(), known.take(), ever_connected).await;
+        log = attempt.log;
+        known = attempt.known;
+        ever_connected |= attempt.had_frames;
         stats.connected.store(false, Ordering::Relaxed);
-        match end {
+        let e = match attempt.end {
             End::Stopped => break,
             End::Lost(e) if is_fatal(&e) => {
                 stats.set_error(&e);
                 finish_log(log);
                 return Err(e);
             }
-            End::Lost(e) => {
-                tracing::warn!(port = %cfg.port, error = %e, "tracker lost; retrying in {backoff:?}");
-                stats.set_error(&e);
-                let _ = tx
-                    .try_send(LinkEvent::Device(DeviceNotice::Lost { port: cfg.port.clone(), reason: e.to_string() }));
-                if had_frames {
-                    backoff = cfg.backoff_initial;
-                }
-                tokio::select! {
-                    _ = tokio::time::sleep(backoff) => {}
-                    _ = stop.changed() => break,
-                }
-                backoff = (backoff * 2).min(cfg.backoff_max);
-            }
+            End::Lost(e) => e,
+        };
+        stats.set_error(&e);
+        if attempt.had_frames {
+            // Frames flowed since the last loss: this is a new one.
+            lost_reported = false;
+            backoff = cfg.backoff_initial;
         }
+        let next =
+            if known.is_some() { "then checking whether the device kept its state" } else { "then a full start-up" };
+        if lost_reported {
+            tracing::info!(port = %cfg.port, error = %e, "tracker not back yet; next attempt in {backoff:?}, {next}");
+        } else {
+            lost_reported = true;
+            tracing::warn!(port = %cfg.port, error = %e, "tracker lost; reopening in {backoff:?}, {next}");
+            let _ =
+                tx.try_send(LinkEvent::Device(DeviceNotice::Lost { port: cfg.port.clone(), reason: e.to_string() }));
+        }
+        tokio::select! {
+            _ = tokio::time::sleep(backoff) => {}
+            _ = stop.changed() => break,
+        }
+        backoff = (backoff * 2).min(cfg.backoff_max);
     }
     finish_log(log);
     Ok(())
@@ -311,6 +345,21 @@ impl Session {
             Protocol::Flock => Session::Flock(flock::startup(port, &cfg.flock, cfg.sensors, &cfg.waits).await?),
             Protocol::Liberty => Session::Liberty(liberty::startup(port, &cfg.liberty, cfg.sensors, &cfg.waits).await?),
         })
+    }
+
+    /// Checks that the device is still as this session's start-up left it.
+    async fn resume(&self, cfg: &LinkConfig, port: &mut Port) -> Result<(), TrackerError> {
+        match self {
+            Session::Flock(s) => flock::resume(port, s, &cfg.waits).await,
+            Session::Liberty(s) => liberty::resume(port, s, &cfg.waits).await,
+        }
+    }
+
+    fn assumed(&self) -> &[String] {
+        match self {
+            Session::Flock(s) => s.assumptions(),
+            Session::Liberty(s) => &s.assumed,
+        }
     }
 
     fn lexer(&self) -> Box<dyn Lexer> {
@@ -372,32 +421,77 @@ impl Session {
     }
 }
 
-/// One connection: open, start up, carry frames until the device is lost or we are told
-/// to stop. Returns why it ended, whether frames flowed, and the log for the next session.
+/// How one connection attempt ended.
+struct Attempt {
+    end: End,
+    /// Frames flowed during it.
+    had_frames: bool,
+    /// The raw byte log, for the next attempt.
+    log: Option<RawLogWriter>,
+    /// The device as the last finished start-up left it, if that still stands.
+    known: Option<Session>,
+}
+
+/// One connection: open, check the device against `known` (resume at once if it matches)
+/// or run the full start-up, then carry frames until the device is lost or we are told to
+/// stop.
 async fn session(
     cfg: &LinkConfig,
     tx: &Sender<LinkEvent>,
     stats: &LinkStats,
     stop: &mut watch::Receiver<bool>,
     log: Option<RawLogWriter>,
+    known: Option<Session>,
     reconnect: bool,
-) -> (End, bool, Option<RawLogWriter>) {
+) -> Attempt {
+    let fail = |end, log, known| Attempt { end, had_frames: false, log, known };
     let mut port = match Port::open(&cfg.port, cfg.baud) {
         Ok(p) => p,
-        Err(e) => return (End::Lost(e), false, log),
+        Err(e) => return fail(End::Lost(e), log, known),
     };
     port.set_log(log);
-    let started = tokio::select! {
-        s = Session::start(cfg, &mut port) => s,
-        _ = stop.changed() => return (End::Stopped, false, port.take_log()),
+    let dev = match known {
+        Some(dev) => {
+            let checked = tokio::select! {
+                r = dev.resume(cfg, &mut port) => r,
+                _ = stop.changed() => return fail(End::Stopped, port.take_log(), Some(dev)),
+            };
+            match checked {
+                Ok(()) => {
+                    stats.resumes.fetch_add(1, Ordering::Relaxed);
+                    tracing::info!(port = %cfg.port, "device state as the last start-up left it; resuming");
+                    Some(dev)
+                }
+                // Gone again while checking: the device may still be as it was.
+                Err(e) if e.is_disconnect() => return fail(End::Lost(e), port.take_log(), Some(dev)),
+                Err(e) => {
+                    tracing::info!(port = %cfg.port, reason = %e, "device state differs; full start-up");
+                    None
+                }
+            }
+        }
+        None => None,
     };
-    let dev = match started {
-        Ok(d) => d,
-        Err(e) => return (End::Lost(e), false, port.take_log()),
+    let dev = match dev {
+        Some(d) => d,
+        None => {
+            stats.startups.fetch_add(1, Ordering::Relaxed);
+            let started = tokio::select! {
+                s = Session::start(cfg, &mut port) => s,
+                _ = stop.changed() => return fail(End::Stopped, port.take_log(), None),
+            };
+            match started {
+                Ok(d) => d,
+                // A start-up cut short leaves the device in no known state: the next
+                // attempt starts it up from the beginning.
+                Err(e) => return fail(End::Lost(e), port.take_log(), None),
+            }
+        }
     };
+    stats.set_assumed(dev.assumed());
     let budget = dev.budget(cfg);
     if let Err(e) = budget.check() {
-        return (End::Lost(e.into()), false, port.take_log());
+        return fail(End::Lost(e.into()), port.take_log(), None);
     }
     stats.utilization_ppm.store((budget.utilization() * 1e6) as u64, Ordering::Relaxed);
     let mut frames = FrameSide { lexer: dev.lexer(), tx, stats, flowing: false };
@@ -408,7 +502,12 @@ async fn session(
         }
     }
     stats.retire(frames.lexer.stats());
-    (end, frames.flowing, port.take_log())
+    // A watchdog timeout means the device stopped answering polls: start it up afresh.
+    let known = match &end {
+        End::Lost(TrackerError::Timeout { .. }) => None,
+        _ => Some(dev),
+    };
+    Attempt { end, had_frames: frames.flowing, log: port.take_log(), known }
 }
 
 /// The frame side of a session: the lexer and where frames go.

@@ -21,7 +21,15 @@ const FLOCK_POS_LSB: f32 = 144.0 / 8192.0 * 0.0254 * 1.01;
 const FLOCK_ANG_LSB: f32 = (180.0f32 / 8192.0 * 1.5).to_radians();
 
 fn sim_config(rate_hz: f64, link: &Path) -> SimConfig {
-    SimConfig { rate_hz, pace: Pace::Max, frames: None, seed: 7, noise: Noise::NONE, link: Some(link.to_path_buf()) }
+    SimConfig {
+        rate_hz,
+        pace: Pace::Max,
+        frames: None,
+        seed: 7,
+        noise: Noise::NONE,
+        link: Some(link.to_path_buf()),
+        ..SimConfig::default()
+    }
 }
 
 fn link_config(link: &Path, protocol: Protocol, sensors: usize) -> LinkConfig {

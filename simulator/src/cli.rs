@@ -35,9 +35,24 @@ pub struct Options {
     /// Run device time this many times faster than the wall clock.
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
-    /// As fast as the reader takes (lock step: each measurement is the next period).
+    /// As fast as the reader takes (lock step: each measurement is the next period), and
+    /// not held to the line rate.
     #[arg(long)]
     pub max: bool,
+    /// Line rate: the device's bytes leave at baud / 10 per second (8N1), scaled by
+    /// --speed; --max lifts it.
+    #[arg(long, default_value_t = 115_200)]
+    pub baud: u32,
+    /// Line errors: each byte sent is corrupted, dropped or preceded by an extra byte with
+    /// this probability (seeded by --seed).
+    #[arg(long, default_value_t = 0.0)]
+    pub line_errors: f64,
+    /// Unplug the adapter every S seconds (for --unplug-for each time).
+    #[arg(long, value_name = "S")]
+    pub unplug_every: Option<f64>,
+    /// How long each --unplug-every unplug lasts, seconds.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    pub unplug_for: f64,
     /// Stop after this many measurements; otherwise loop.
     #[arg(long)]
     pub frames: Option<u64>,
@@ -169,6 +184,11 @@ impl Options {
             seed: self.seed,
             noise: Noise::scaled(self.noise),
             link: self.link.clone(),
+            baud: self.baud,
+            line_errors: self.line_errors,
+            unplug_every: self
+                .unplug_every
+                .map(|e| (Duration::from_secs_f64(e), Duration::from_secs_f64(self.unplug_for))),
         }
     }
 }
@@ -180,6 +200,17 @@ pub fn start(opts: &Options) -> anyhow::Result<SimHandle> {
     }
     if opts.rate_hz() <= 0.0 || !opts.rate_hz().is_finite() {
         bail!("--rate: must be positive");
+    }
+    if opts.baud == 0 {
+        bail!("--baud 0: must be positive");
+    }
+    if !(0.0..=1.0).contains(&opts.line_errors) {
+        bail!("--line-errors {}: a probability, 0 to 1", opts.line_errors);
+    }
+    if let Some(e) = opts.unplug_every {
+        if !(e.is_finite() && e > 0.0 && opts.unplug_for.is_finite() && opts.unplug_for >= 0.0 && opts.unplug_for < e) {
+            bail!("--unplug-every {e} --unplug-for {}: need 0 ≤ unplug-for < unplug-every", opts.unplug_for);
+        }
     }
     let device = opts.device()?;
     let feed = opts.feed()?;

@@ -31,6 +31,9 @@ pub trait Device: Send {
     /// Appends one streamed frame of records (called every `stream_period`).
     fn emit_stream(&mut self, sensors: &mut dyn Sensors, out: &mut Vec<u8>);
 
+    /// Switches the device off and on: back to its power-on (factory) state.
+    fn power_on(&mut self);
+
     /// The number of sensors (receivers or stations) the device reports.
     fn sensors(&self) -> usize;
 

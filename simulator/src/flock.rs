@@ -132,6 +132,8 @@ pub struct FlockDevice {
     configured: u8,
     autoconfigured: bool,
     error: u8,
+    /// Parameters whose EXAMINE gets no answer.
+    unanswered: Vec<Param>,
 }
 
 /// The address the host talks to.
@@ -172,6 +174,7 @@ impl FlockDevice {
             configured: n_units as u8,
             autoconfigured: false,
             error: 0,
+            unanswered: Vec::new(),
         }
     }
 
@@ -179,7 +182,16 @@ impl FlockDevice {
     /// streaming, every unit at POSITION/ANGLES, forward hemisphere, 36 in, no button,
     /// all units running but not auto-configured.
     pub fn power_on(&mut self) {
+        let unanswered = std::mem::take(&mut self.unanswered);
         *self = FlockDevice::new(self.config.clone());
+        self.unanswered = unanswered;
+    }
+
+    /// Firmware that does not know these parameters: their EXAMINEs get no answer (as
+    /// older masters do with the ones the protocol calls optional).
+    pub fn without_params(mut self, unanswered: &[Param]) -> FlockDevice {
+        self.unanswered = unanswered.to_vec();
+        self
     }
 
     /// The configuration, as normalized by [`FlockDevice::new`].
@@ -316,6 +328,9 @@ impl FlockDevice {
     }
 
     fn examine(&mut self, address: u8, param: Param) -> Option<Reply> {
+        if self.unanswered.contains(&param) {
+            return None;
+        }
         let unit = *self.unit(address)?;
         Some(match param {
             Param::BirdStatus => Reply::BirdStatus(self.bird_status(address, &unit)),
@@ -442,6 +457,10 @@ impl Device for FlockDevice {
         if let (Some(target), false) = (self.streaming, self.asleep) {
             self.measure(target, sensors, out);
         }
+    }
+
+    fn power_on(&mut self) {
+        FlockDevice::power_on(self)
     }
 
     fn sensors(&self) -> usize {

@@ -9,9 +9,10 @@
 //! **Transmitter placement.** The device measures sensor positions relative to its
 //! transmitter (the source), whose axes are those of the world (tracker axes, +Z down),
 //! so orientations pass through unchanged. The source sits at
-//! [`LibertyDeviceConfig::source`], by default [`source_position`]`(`[`MOUNT_HEMISPHERE`]`)`:
-//! hung 1.5 m above the centre of the volume's working height, matching the daemon's
-//! default hemisphere `H*,0,0,1`. A magnetic tracker cannot tell a position from its
+//! [`LibertyDeviceConfig::source`], by default where an installer puts it for the
+//! hemisphere the host uses (station 1's, the factory +X until the host sets one):
+//! [`source_position`] of it — for the daemon's `H*,0,0,1` hung 1.5 m above the centre of
+//! the volume's working height, for +X 1.5 m behind it. A magnetic tracker cannot tell a position from its
 //! mirror image through the source; it reports the one in the commanded hemisphere, so a
 //! position p (relative to the source) with p · h < 0 is reported as −p
 //! ([`measured_position`]).
@@ -76,8 +77,14 @@ pub struct LibertyDeviceConfig {
     pub rate_hz: f32,
     /// How long ^Y keeps the device silent. Default 10 s (the simulator scales it).
     pub reset: Duration,
-    /// The transmitter, world metres. Default [`source_position`]`(`[`MOUNT_HEMISPHERE`]`)`.
-    pub source: Vec3,
+    /// The transmitter, world metres. `None` (default): mounted to suit the hemisphere
+    /// in force for station 1, [`source_position`] of it — as an installer mounts the
+    /// source for the hemisphere the host uses, the factory +X included —, so that the
+    /// body never crosses into the other hemisphere.
+    pub source: Option<Vec3>,
+    /// Whether the firmware answers the station map query (^U0); older firmware stays
+    /// silent. Default true.
+    pub station_map: bool,
 }
 
 impl Default for LibertyDeviceConfig {
@@ -86,7 +93,8 @@ impl Default for LibertyDeviceConfig {
             sensors: 15,
             rate_hz: RATE_HZ as f32,
             reset: Duration::from_secs(10),
-            source: source_position(MOUNT_HEMISPHERE),
+            source: None,
+            station_map: true,
         }
     }
 }
@@ -225,14 +233,21 @@ impl LibertyDevice {
         (t * self.cfg.rate_hz as f64).round() as u64 as u32
     }
 
+    /// Where the source stands now (world metres): the configured place, or mounted for
+    /// station 1's hemisphere.
+    pub fn source(&self) -> Vec3 {
+        self.cfg.source.unwrap_or_else(|| source_position(self.state.hemispheres[0].to_array()))
+    }
+
     /// One record per active station, from one measurement.
     fn emit_records(&mut self, command: u8, frame_count: u32, sensors: &mut dyn Sensors, out: &mut Vec<u8>) {
         let now = sensors.time_us();
         let timestamp_ms = (now.saturating_sub(self.timestamp_epoch_us) / 1000) as u32;
+        let source = self.source();
         let poses = sensors.poses();
         for i in 0..self.cfg.sensors {
             let world = poses.get(i).copied().unwrap_or_default();
-            let pos = measured_position(self.cfg.source, self.state.hemispheres[i], world.pos);
+            let pos = measured_position(source, self.state.hemispheres[i], world.pos);
             let rec = Record {
                 preamble: Preamble::Liberty,
                 station: i as u8 + 1,
@@ -282,6 +297,7 @@ impl LibertyDevice {
                 self.queries += 1;
                 out.extend_from_slice(self.who_am_i().as_bytes())
             }
+            Command::StationMap if !self.cfg.station_map => {}
             Command::StationMap => match self.state.format {
                 OutputFormat::Binary => encode_station_map(&self.station_map(), out),
                 OutputFormat::Ascii => encode_ascii_station_map(&self.station_map(), out),
@@ -322,6 +338,14 @@ impl Device for LibertyDevice {
         let count = self.stream_count;
         self.stream_count = self.stream_count.wrapping_add(1);
         self.emit_records(b'C', count, sensors, out);
+    }
+
+    fn power_on(&mut self) {
+        self.state = State::factory();
+        self.parser.clear();
+        self.power_on_us = 0;
+        self.timestamp_epoch_us = 0;
+        self.busy_until_us = 0;
     }
 
     fn sensors(&self) -> usize {

@@ -7,7 +7,7 @@ use crate::source::Source;
 use buyofu_tracker::frame::Pose;
 use buyofu_tracker::rawlog::RawLog;
 use rand::rngs::SmallRng;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use std::io::{self, Read, Write};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -59,6 +59,33 @@ pub struct SimConfig {
     pub noise: Noise,
     /// Symlink to point at the pty.
     pub link: Option<PathBuf>,
+    /// Line rate: bytes leave at `baud / 10` per second of device time (8N1: a start
+    /// bit, 8 data bits, a stop bit), as on a real RS-232 line. Not applied in lock step
+    /// (`Pace::Max`), where the reader sets the pace.
+    pub baud: u32,
+    /// Line errors: each byte the device sends is, with this probability, replaced by
+    /// another, dropped, or preceded by an extra byte (one in three each; seeded by `seed`).
+    pub line_errors: f64,
+    /// Unplug every `.0` (wall time, from start), for `.1` each time.
+    pub unplug_every: Option<(Duration, Duration)>,
+}
+
+impl Default for SimConfig {
+    /// 100 Hz, real time, looping, seed 1, the default noise, no link, 115200 baud, a
+    /// clean line, never unplugged.
+    fn default() -> Self {
+        SimConfig {
+            rate_hz: 100.0,
+            pace: Pace::Speed(1.0),
+            frames: None,
+            seed: 1,
+            noise: Noise::scaled(1.0),
+            link: None,
+            baud: 115_200,
+            line_errors: 0.0,
+            unplug_every: None,
+        }
+    }
 }
 
 /// What a finished simulator did.
@@ -68,11 +95,13 @@ pub struct SimReport {
     pub bytes_out: u64,
     pub bytes_in: u64,
     pub unplugs: u64,
+    /// Bytes corrupted, dropped and inserted by `line_errors`.
+    pub line_errors: u64,
 }
 
 enum Control {
-    /// Drop the pty, wait, make a new one.
-    Unplug(Duration),
+    /// Drop the pty, wait, make a new one; power-cycle the device meanwhile if `.1`.
+    Unplug(Duration, bool),
     Stop,
 }
 
@@ -103,7 +132,13 @@ impl SimHandle {
 
     /// Pulls the adapter: the pty disappears for `down`, then a new one is linked.
     pub fn unplug(&self, down: Duration) {
-        let _ = self.control.send(Control::Unplug(down));
+        let _ = self.control.send(Control::Unplug(down, false));
+    }
+
+    /// Pulls the adapter and switches the device off and on while it is out: the pty
+    /// comes back after `down` with the device in its power-on state.
+    pub fn power_cycle(&self, down: Duration) {
+        let _ = self.control.send(Control::Unplug(down, true));
     }
 
     /// Stops the simulator and returns its report.
@@ -212,6 +247,106 @@ struct Runner {
     report: SimReport,
     next_stream_us: u64,
     out: Vec<u8>,
+    line: Line,
+    next_unplug: Option<Instant>,
+}
+
+/// The serial line between the device and the host: its rate and its errors.
+struct Line {
+    /// Bytes written by the device and not yet on the wire.
+    queue: std::collections::VecDeque<u8>,
+    /// Bytes per wall second (`None`: as fast as the pty takes them).
+    rate: Option<f64>,
+    /// Bytes the line may still send (fractional, refilled by elapsed time).
+    credit: f64,
+    last: Instant,
+    errors: f64,
+    rng: SmallRng,
+    chunk: Vec<u8>,
+}
+
+impl Line {
+    fn new(cfg: &SimConfig) -> Line {
+        let rate = match cfg.pace {
+            Pace::Speed(s) => Some(cfg.baud.max(1) as f64 / 10.0 * s),
+            Pace::Max => None,
+        };
+        Line {
+            queue: std::collections::VecDeque::with_capacity(4096),
+            rate,
+            credit: 0.0,
+            last: Instant::now(),
+            errors: cfg.line_errors.clamp(0.0, 1.0),
+            rng: SmallRng::seed_from_u64(cfg.seed ^ 0x6c69_6e65),
+            chunk: Vec::with_capacity(512),
+        }
+    }
+
+    /// Queues the device's bytes, with line errors applied; returns the errors made.
+    fn push(&mut self, bytes: &[u8]) -> u64 {
+        // The device's output buffer holds a second of the line at most; beyond it the
+        // device's bytes are lost (a stream faster than the line, a host not reading).
+        if self.rate.is_some_and(|r| self.queue.len() as f64 > r) {
+            return 0;
+        }
+        if self.errors == 0.0 {
+            self.queue.extend(bytes);
+            return 0;
+        }
+        let mut n = 0;
+        for &b in bytes {
+            if !self.rng.gen_bool(self.errors) {
+                self.queue.push_back(b);
+                continue;
+            }
+            n += 1;
+            match self.rng.gen_range(0..3) {
+                0 => self.queue.push_back(b ^ self.rng.gen_range(1..=255u8)),
+                1 => {}
+                _ => {
+                    self.queue.push_back(self.rng.gen());
+                    self.queue.push_back(b);
+                }
+            }
+        }
+        n
+    }
+
+    /// The bytes the line can send now, moved to `chunk`.
+    fn due(&mut self) -> &[u8] {
+        let now = Instant::now();
+        let n = match self.rate {
+            None => self.queue.len(),
+            Some(r) => {
+                let idle = self.queue.is_empty();
+                self.credit += now.duration_since(self.last).as_secs_f64() * r;
+                // An idle line saves no credit for a later burst.
+                self.credit = if idle { 0.0 } else { self.credit.min(r) };
+                (self.credit as usize).min(self.queue.len())
+            }
+        };
+        self.last = now;
+        self.chunk.clear();
+        self.chunk.extend(self.queue.drain(..n));
+        self.credit -= n as f64;
+        &self.chunk
+    }
+
+    /// Bytes the pty did not take go back to the front of the queue.
+    fn unsent(&mut self, from: usize) {
+        for &b in self.chunk[from..].iter().rev() {
+            self.queue.push_front(b);
+        }
+        self.credit += (self.chunk.len() - from) as f64;
+    }
+
+    /// How long until the next byte may leave (zero when one may now or none waits).
+    fn wait(&self) -> Option<Duration> {
+        match (self.rate, self.queue.is_empty()) {
+            (Some(r), false) => Some(Duration::from_secs_f64(((1.0 - self.credit) / r).max(0.0))),
+            _ => None,
+        }
+    }
 }
 
 impl Runner {
@@ -243,7 +378,11 @@ impl Runner {
             count,
             step: Duration::ZERO,
         };
+        let line = Line::new(&cfg);
+        let next_unplug = cfg.unplug_every.map(|(every, _)| Instant::now() + every);
         Runner {
+            line,
+            next_unplug,
             cfg,
             device,
             sensors,
@@ -261,8 +400,14 @@ impl Runner {
         loop {
             match control.try_recv() {
                 Ok(Control::Stop) | Err(mpsc::TryRecvError::Disconnected) => break,
-                Ok(Control::Unplug(down)) => self.unplug(down)?,
+                Ok(Control::Unplug(down, power)) => self.unplug(down, power)?,
                 Err(mpsc::TryRecvError::Empty) => {}
+            }
+            if let (Some(at), Some((every, down))) = (self.next_unplug, self.cfg.unplug_every) {
+                if Instant::now() >= at {
+                    self.next_unplug = Some(at + every);
+                    self.unplug(down, false)?;
+                }
             }
             if self.cfg.frames.is_some_and(|n| self.sensors.count.load(Ordering::Relaxed) >= n) {
                 // Let the last frame reach the host before the port goes away.
@@ -299,6 +444,9 @@ impl Runner {
         let mut wait = Duration::from_millis(5);
         if self.device.stream_period().is_some() {
             wait = wait.min(self.sensors.clock.wall_until(self.next_stream_us));
+        }
+        if let Some(w) = self.line.wait() {
+            wait = wait.min(w);
         }
         let wait = wait.max(Duration::from_micros(200));
         match self.port.as_mut() {
@@ -376,18 +524,21 @@ impl Runner {
         }
     }
 
+    /// Moves the device's output onto the line and sends what the line rate allows.
     fn write_out(&mut self) -> io::Result<()> {
-        if self.out.is_empty() {
-            return Ok(());
+        if !self.out.is_empty() {
+            self.report.line_errors += self.line.push(&self.out);
+            self.out.clear();
         }
         let Some(port) = self.port.as_mut() else {
-            self.out.clear();
+            self.line.queue.clear();
             return Ok(());
         };
         let deadline = Instant::now() + Duration::from_millis(100);
+        let due = self.line.due().len();
         let mut off = 0;
-        while off < self.out.len() {
-            match port.master().write(&self.out[off..]) {
+        while off < due {
+            match port.master().write(&self.line.chunk[off..]) {
                 Ok(n) => off += n,
                 Err(e)
                     if e.kind() == io::ErrorKind::TimedOut
@@ -402,13 +553,19 @@ impl Runner {
                 Err(e) => return Err(e),
             }
         }
+        if self.line.rate.is_some() {
+            self.line.unsent(off);
+        }
         self.report.bytes_out += off as u64;
-        self.out.clear();
         Ok(())
     }
 
-    fn unplug(&mut self, down: Duration) -> io::Result<()> {
+    fn unplug(&mut self, down: Duration, power_cycle: bool) -> io::Result<()> {
         self.port = None;
+        self.line.queue.clear();
+        if power_cycle {
+            self.device.power_on();
+        }
         if let Some(link) = &self.cfg.link {
             pty::unlink(link);
         }

@@ -5,7 +5,7 @@
 
 use buyofu::frame::Pose;
 use buyofu_sim::flock::{FlockDevice, FlockDeviceConfig};
-use buyofu_sim::sim::{self, Feed, Noise, Pace, SimConfig, SimHandle};
+use buyofu_sim::sim::{self, Feed, Pace, SimConfig, SimHandle};
 use buyofu_sim::source::{Source, Synthetic};
 use serde_json::{json, Value};
 use std::collections::VecDeque;
@@ -80,8 +80,7 @@ pub fn daemon_bin() -> &'static str {
 
 /// Starts a simulator on a pty at `tty`.
 pub fn start_sim(tty: &Path, still_s: f64, pace: Pace) -> SimHandle {
-    let cfg =
-        SimConfig { rate_hz: 30.0, pace, frames: None, seed: 5, noise: Noise::scaled(1.0), link: Some(tty.into()) };
+    let cfg = SimConfig { rate_hz: 30.0, pace, seed: 5, link: Some(tty.into()), ..SimConfig::default() };
     let dev = Box::new(FlockDevice::new(FlockDeviceConfig { sensors: 15, erc: Some(1), rate_hz: 30.0 }));
     sim::spawn(cfg, dev, Feed::Motion(Box::new(StillThenKata::new(still_s)))).expect("simulator starts")
 }

@@ -38,8 +38,14 @@ fn sensors(n: usize) -> FakeSensors {
     FakeSensors { t_us: 1_000_000, poses: (0..n).map(world_pose).collect(), measurements: 0 }
 }
 
+/// A device whose source hangs overhead whatever the hemisphere (so that the mirror
+/// through the source shows).
 fn device(n: usize) -> LibertyDevice {
-    LibertyDevice::new(LibertyDeviceConfig { sensors: n, ..LibertyDeviceConfig::default() })
+    LibertyDevice::new(LibertyDeviceConfig {
+        sensors: n,
+        source: Some(source_position(MOUNT_HEMISPHERE)),
+        ..LibertyDeviceConfig::default()
+    })
 }
 
 fn send(dev: &mut LibertyDevice, s: &mut FakeSensors, bytes: &[u8]) -> Vec<u8> {
@@ -63,12 +69,39 @@ fn source_placement() {
     assert_eq!(source_position([0.0, 0.0, 1.0]), Vec3::new(0.0, 0.0, -2.5));
     assert_eq!(source_position([1.0, 0.0, 0.0]), Vec3::new(-1.5, 0.0, -1.0));
     assert_eq!(source_position([0.0, 0.0, 0.0]), source_position(FACTORY_HEMISPHERE));
-    assert_eq!(LibertyDeviceConfig::default().source, Vec3::new(0.0, 0.0, -2.5));
+    assert_eq!(LibertyDeviceConfig::default().source, None, "mounted for the hemisphere in force");
     // A sensor 0.3 m behind the centre line, 1 m below the source.
     let src = Vec3::new(0.0, 0.0, -2.5);
     let world = Vec3::new(-0.3, 0.1, -1.5);
     assert_eq!(measured_position(src, Vec3::Z, world), Vec3::new(-0.3, 0.1, 1.0));
     assert_eq!(measured_position(src, Vec3::X, world), Vec3::new(0.3, -0.1, -1.0), "mirrored");
+}
+
+#[test]
+fn the_default_source_is_mounted_for_the_hemisphere_in_force() {
+    let mut dev = LibertyDevice::new(LibertyDeviceConfig { sensors: 3, ..LibertyDeviceConfig::default() });
+    let mut s = sensors(3);
+    // Factory +X: the source stands behind the volume, and no sensor is mirrored.
+    assert_eq!(dev.source(), source_position(FACTORY_HEMISPHERE));
+    let items = ItemList::from_codes(&[2]).unwrap();
+    let out = send(&mut dev, &mut s, b"F1\rO*,2\rP");
+    let f = frames(&out, &mut LibertyLexer::new(StationSet::first(3), &items, LibertyUnits::Inches))[0];
+    for (i, sample) in f.samples().iter().enumerate() {
+        let want = world_pose(i).pos - source_position(FACTORY_HEMISPHERE);
+        assert!((sample.pose.pos - want).length() < 1e-5, "sensor {i}: {:?} vs {want:?}", sample.pose.pos);
+    }
+    // The daemon's +Z: overhead.
+    send(&mut dev, &mut s, b"H*,0,0,1\r");
+    assert_eq!(dev.source(), source_position(MOUNT_HEMISPHERE));
+}
+
+#[test]
+fn without_the_station_map_query_the_device_is_silent() {
+    let mut dev =
+        LibertyDevice::new(LibertyDeviceConfig { sensors: 2, station_map: false, ..LibertyDeviceConfig::default() });
+    let mut s = sensors(2);
+    assert!(send(&mut dev, &mut s, b"F1\r\x150\r").is_empty());
+    assert_eq!(send(&mut dev, &mut s, b"O*,2\rP").len(), 2 * (8 + 12));
 }
 
 #[test]
@@ -86,7 +119,7 @@ fn factory_state_answers_p_in_ascii() {
         assert!(line.starts_with(&format!("0{}P ", i + 1)), "{line:?}");
         let rec = decode_ascii_record(line.as_bytes(), &ItemList::FACTORY, LibertyUnits::Inches).unwrap();
         // Factory hemisphere +X: sensors behind the overhead source are mirrored.
-        let want = measured_position(dev.config().source, Vec3::X, world_pose(i).pos);
+        let want = measured_position(dev.source(), Vec3::X, world_pose(i).pos);
         assert!((rec.pose.pos - want).length() < 0.0254 * 0.001, "station {}", i + 1);
         assert!(rot_close(rec.pose.rot, world_pose(i).rot, 1e-4));
     }
@@ -126,7 +159,7 @@ fn binary_round_trips_for_several_lists() {
             let has_pos = codes.contains(&2) || codes.contains(&3);
             let euler_only = !codes.contains(&6) && !codes.contains(&7);
             for (i, sample) in f.samples().iter().enumerate() {
-                let want = world_pose(i).pos - dev.config().source;
+                let want = world_pose(i).pos - dev.source();
                 if has_pos {
                     assert!((sample.pose.pos - want).length() < 1e-5, "{codes:?} {units:?} sensor {i}");
                 }
@@ -263,7 +296,7 @@ fn q0_restarts_the_timestamp_only() {
 fn hemisphere_mirrors_positions_through_the_source() {
     let mut dev = device(3);
     let mut s = sensors(3);
-    let src = dev.config().source;
+    let src = dev.source();
     let items = ItemList::from_codes(&[2]).unwrap();
     // Upward hemisphere for all, then station 2 back to down.
     let out = send(&mut dev, &mut s, b"F1\rO*,2\rH*,0,0,-1\rH2,0,0,2\rP");
@@ -307,7 +340,7 @@ fn commands_split_anywhere_in_lower_case() {
     let mut lexer = LibertyLexer::new(StationSet::first(2), &ItemList::DAEMON, LibertyUnits::Centimetres);
     let f = frames(&out, &mut lexer);
     assert_eq!(f.len(), 1);
-    assert!((f[0].samples()[0].pose.pos - (world_pose(0).pos - dev.config().source)).length() < 1e-5);
+    assert!((f[0].samples()[0].pose.pos - (world_pose(0).pos - dev.source())).length() < 1e-5);
 }
 
 #[test]

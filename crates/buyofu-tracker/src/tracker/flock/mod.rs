@@ -30,7 +30,7 @@ pub use command::{
 };
 pub use lexer::FlockLexer;
 pub use reply::{status, AutoConfig, FlockStatus, ModelId, Reply, ReplyError, UnitStatus};
-pub use startup::{shutdown, startup, FlockSession, FlockSetup};
+pub use startup::{resume, shutdown, startup, FlockSession, FlockSetup};
 
 /// The measurement rate a Flock runs at out of the box (about 100 Hz); the session reads
 /// the real one with `O 0x07`.

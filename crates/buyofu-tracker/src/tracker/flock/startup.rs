@@ -17,7 +17,7 @@ use super::Format;
 use crate::frame::MAX_SENSORS;
 use crate::tracker::budget::Budget;
 use crate::tracker::wire::Wire;
-use crate::tracker::{Mode, TrackerError, Waits};
+use crate::tracker::{Lexer, Mode, TrackerError, Waits};
 use serde::{Deserialize, Serialize};
 
 /// What the host asks of the flock.
@@ -103,6 +103,9 @@ pub struct FlockSession {
     crystal_mhz: u16,
     mode: Mode,
     report: ReportRate,
+    hemisphere: Hemisphere,
+    /// What start-up assumed because the device did not say (optional EXAMINEs unanswered).
+    assumed: Vec<String>,
 }
 
 impl FlockSession {
@@ -124,7 +127,15 @@ impl FlockSession {
             crystal_mhz: 0,
             mode: setup.mode,
             report: setup.report,
+            hemisphere: setup.hemisphere,
+            assumed: Vec::new(),
         })
+    }
+
+    /// What start-up assumed for parameters the device did not answer (empty when it
+    /// answered every one).
+    pub fn assumptions(&self) -> &[String] {
+        &self.assumed
     }
 
     /// A lexer for this session's records.
@@ -349,21 +360,29 @@ pub async fn startup<W: Wire>(
         Reply::PositionScaling(s) => s.full_scale_in(),
         r => return Err(unexpected(Param::PositionScaling, r)),
     };
-    let software_revision = match examine(port, Param::SoftwareRevision, addressing, waits).await? {
-        Reply::SoftwareRevision { major, minor } => (major, minor),
-        r => return Err(unexpected(Param::SoftwareRevision, r)),
+    let mut assumed = Vec::new();
+    let software_revision = match optional(port, Param::SoftwareRevision, addressing, waits, &mut assumed).await? {
+        Some(Reply::SoftwareRevision { major, minor }) => (major, minor),
+        None => (0, 0),
+        Some(r) => return Err(unexpected(Param::SoftwareRevision, r)),
     };
-    let crystal_mhz = match examine(port, Param::CrystalSpeed, addressing, waits).await? {
-        Reply::CrystalSpeed(c) => c,
-        r => return Err(unexpected(Param::CrystalSpeed, r)),
+    let crystal_mhz = match optional(port, Param::CrystalSpeed, addressing, waits, &mut assumed).await? {
+        Some(Reply::CrystalSpeed(c)) => c,
+        None => 0,
+        Some(r) => return Err(unexpected(Param::CrystalSpeed, r)),
     };
-    let measurement_rate_hz = match examine(port, Param::MeasurementRate, addressing, waits).await? {
-        Reply::MeasurementRate(w) if w > 0 => measurement_rate_hz(w),
-        r => return Err(unexpected(Param::MeasurementRate, r)),
+    let measurement_rate_hz = match optional(port, Param::MeasurementRate, addressing, waits, &mut assumed).await? {
+        Some(Reply::MeasurementRate(w)) if w > 0 => measurement_rate_hz(w),
+        None => {
+            assumed.push(format!("measurement rate {} Hz (the factory default)", super::DEFAULT_MEASUREMENT_RATE_HZ));
+            super::DEFAULT_MEASUREMENT_RATE_HZ
+        }
+        Some(r) => return Err(unexpected(Param::MeasurementRate, r)),
     };
-    let model_id = match examine(port, Param::ModelId, addressing, waits).await? {
-        Reply::ModelId(id) => id.text(),
-        r => return Err(unexpected(Param::ModelId, r)),
+    let model_id = match optional(port, Param::ModelId, addressing, waits, &mut assumed).await? {
+        Some(Reply::ModelId(id)) => id.text(),
+        None => String::new(),
+        Some(r) => return Err(unexpected(Param::ModelId, r)),
     };
 
     tracing::info!(
@@ -375,6 +394,7 @@ pub async fn startup<W: Wire>(
         measurement_rate_hz,
         model = %model_id,
         revision = ?software_revision,
+        assumed = ?assumed,
         "flock ready"
     );
     Ok(FlockSession {
@@ -389,7 +409,68 @@ pub async fn startup<W: Wire>(
         crystal_mhz,
         mode: setup.mode,
         report: setup.report,
+        hemisphere: setup.hemisphere,
+        assumed,
     })
+}
+
+/// An EXAMINE the protocol calls optional (VRPN asks none of them; older firmware may not
+/// answer): no reply within the reply timeout is logged, noted in `assumed` and skipped,
+/// and whatever part of a reply came is drained so that it cannot pass for the next.
+async fn optional<W: Wire>(
+    port: &mut W,
+    param: Param,
+    mode: AddressingMode,
+    waits: &Waits,
+    assumed: &mut Vec<String>,
+) -> Result<Option<Reply>, TrackerError> {
+    match examine(port, param, mode, waits).await {
+        Ok(r) => Ok(Some(r)),
+        Err(e @ TrackerError::Timeout { .. }) => {
+            tracing::warn!(port = port.path(), error = %e, "optional parameter unanswered; going on without it");
+            port.drain(waits.flush_quiet).await?;
+            assumed.push(format!("parameter {} ({param:?}) unanswered", param.number()));
+            Ok(None)
+        }
+        Err(e) => Err(e),
+    }
+}
+
+/// Checks, after the port came back, that the flock is still as [`startup`] left it (the
+/// device kept its power while the adapter was out): the running receivers, group mode,
+/// the master's hemisphere, and one poll whose records all decode with the session's
+/// layout. `Ok` means polling (or streaming) can go on at once; any mismatch is a
+/// [`TrackerError::BadReply`] naming it, and the caller runs the full start-up.
+pub async fn resume<W: Wire>(port: &mut W, session: &FlockSession, waits: &Waits) -> Result<(), TrackerError> {
+    // `B` ends a stream; its answer and anything else in flight are drained.
+    send(port, &Command::Point.to_bytes(None), waits).await?;
+    port.drain(waits.flush_quiet).await?;
+    let differs = |what: &str, detail: String| TrackerError::BadReply { what: what.into(), detail };
+    if session.layout.group {
+        match examine(port, Param::GroupMode, session.addressing, waits).await? {
+            Reply::GroupMode(true) => {}
+            r => return Err(differs("group mode (EXAMINE 0x23)", format!("{r:?}, expected on"))),
+        }
+        match examine(port, Param::FlockStatus, session.addressing, waits).await? {
+            Reply::FlockStatus(st) if st.receivers().eq(session.receivers.iter().copied()) => {}
+            r => return Err(differs("flock system status (EXAMINE 0x24)", format!("{r:?}"))),
+        }
+    }
+    match examine(port, Param::Hemisphere, session.addressing, waits).await? {
+        Reply::Hemisphere(h) if h == session.hemisphere => {}
+        r => return Err(differs("hemisphere (EXAMINE 0x16)", format!("{r:?}, expected {:?}", session.hemisphere))),
+    }
+    port.send(FlockSession::poll_bytes()).await?;
+    let bytes = port.read_exact(session.bytes_per_frame(), waits.reply_timeout, "test poll (B)").await?;
+    let mut lexer = session.lexer();
+    let frame = bytes.iter().find_map(|&b| lexer.push(b)).or_else(|| lexer.finish_frame());
+    match frame {
+        Some(f) if f.valid_count() == f.len() => Ok(()),
+        f => Err(differs(
+            "test poll (B)",
+            format!("{} of {} records decoded", f.map_or(0, |f| f.valid_count()), session.receivers.len()),
+        )),
+    }
 }
 
 /// Stops the flock: `B` (ends any stream) then `G` (sleep).

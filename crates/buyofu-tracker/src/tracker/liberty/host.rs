@@ -4,8 +4,8 @@
 use super::command::{Command, Filter, OutputFormat, StationSel};
 use super::lexer::LibertyLexer;
 use super::record::{
-    decode_station_map, is_station_map_start, ItemList, LibertyUnits, StationMap, StationSet, MAX_STATIONS, RATE_HZ,
-    STATION_MAP_LEN,
+    decode_station_map, is_record_start, is_station_map_start, Header, ItemList, LibertyUnits, StationMap, StationSet,
+    HEADER_LEN, MAX_STATIONS, RATE_HZ, STATION_MAP_LEN,
 };
 use crate::tracker::budget::Budget;
 use crate::tracker::wire::Wire;
@@ -84,6 +84,9 @@ pub struct LibertySession {
     pub items: ItemList,
     pub units: LibertyUnits,
     pub mode: Mode,
+    /// What start-up assumed because the device did not say (no station map: the
+    /// stations were taken from its first records). Empty when it answered everything.
+    pub assumed: Vec<String>,
 }
 
 impl LibertySession {
@@ -226,8 +229,7 @@ pub async fn startup<W: Wire>(
             "a Liberty has 1 to {MAX_STATIONS} stations, {expected_stations} configured"
         )));
     }
-    port.send(b"\r").await?;
-    pause(port, waits.command).await;
+    silence(port, waits).await?;
     send(port, Command::Format(OutputFormat::Ascii), waits).await?;
     port.send(LibertySession::poll_bytes()).await?;
     port.drain(waits.flush_quiet).await?;
@@ -237,15 +239,19 @@ pub async fn startup<W: Wire>(
 
     send(port, Command::Format(OutputFormat::Binary), waits).await?;
     port.send(&Command::StationMap.encode()).await?;
-    let map = read_station_map(port, waits).await?;
-    if map.active.len() != expected_stations {
-        return Err(TrackerError::Config(format!(
-            "the Liberty has {} active stations ({}; detected: {}) but {} sensors are configured",
-            map.active.len(),
-            map.active,
-            map.detected,
-            expected_stations
-        )));
+    let map = match read_station_map(port, waits).await {
+        Ok(map) => Some(map),
+        // VRPN never asks for the map, and firmware that does not know ^U0 stays silent:
+        // the stations then come from the first records.
+        Err(e @ TrackerError::Timeout { .. }) => {
+            tracing::warn!(port = port.path(), error = %e, "no station map; taking the stations from the first records");
+            port.drain(waits.flush_quiet).await?;
+            None
+        }
+        Err(e) => return Err(e),
+    };
+    if let Some(map) = map.filter(|m| m.active.len() != expected_stations) {
+        return Err(wrong_stations(map.active, map.detected, expected_stations));
     }
 
     send(port, Command::OutputList { station: StationSel::All, items }, waits).await?;
@@ -258,17 +264,95 @@ pub async fn startup<W: Wire>(
     }
     send(port, Command::Units(setup.units), waits).await?;
 
-    let session = LibertySession {
-        stations: map.active,
-        detected: map.detected,
-        who_am_i,
-        items,
-        units: setup.units,
-        mode: setup.mode,
+    let mut assumed = Vec::new();
+    let (stations, detected) = match map {
+        Some(m) => (m.active, m.detected),
+        None => {
+            let s = stations_of_first_records(port, &items, waits).await?;
+            if s.len() != expected_stations {
+                return Err(wrong_stations(s, s, expected_stations));
+            }
+            assumed.push(format!("stations {s} from the first records (no station map); detected taken as active"));
+            (s, s)
+        }
     };
+    let session = LibertySession { stations, detected, who_am_i, items, units: setup.units, mode: setup.mode, assumed };
     test_poll(port, &session, waits).await?;
     send(port, Command::ResetTimestamp, waits).await?;
     Ok(session)
+}
+
+fn wrong_stations(active: StationSet, detected: StationSet, expected: usize) -> TrackerError {
+    TrackerError::Config(format!(
+        "the Liberty has {} active stations ({active}; detected: {detected}) but {expected} sensors are configured",
+        active.len()
+    ))
+}
+
+/// How many times start-up asks a streaming device to stop before giving up.
+const SILENCE_TRIES: usize = 5;
+
+/// Stops whatever the device is doing and waits until it is quiet: CR ends a partial
+/// command, `P` ends continuous output (in either format). A device already streaming
+/// when the daemon starts sends a backlog first; it is drained, and `P` sent again until a
+/// quiet interval passes with nothing received at all.
+async fn silence<W: Wire>(port: &mut W, waits: &Waits) -> Result<(), TrackerError> {
+    port.send(b"\r").await?;
+    pause(port, waits.command).await;
+    for _ in 0..SILENCE_TRIES {
+        port.send(LibertySession::poll_bytes()).await?;
+        port.drain(waits.flush_quiet).await?;
+        if port.drain(waits.flush_quiet).await? == 0 {
+            return Ok(());
+        }
+    }
+    Err(TrackerError::BadReply {
+        what: "silencing the device (P)".into(),
+        detail: format!("still sending after {SILENCE_TRIES} tries"),
+    })
+}
+
+/// The stations of one poll's records, read header by header until the line is quiet:
+/// what a Liberty without the station map query tells of itself.
+async fn stations_of_first_records<W: Wire>(
+    port: &mut W,
+    items: &ItemList,
+    waits: &Waits,
+) -> Result<StationSet, TrackerError> {
+    let what = "first records (P)";
+    port.send(LibertySession::poll_bytes()).await?;
+    let mut stations = Vec::new();
+    let mut timeout = waits.reply_timeout;
+    loop {
+        let head = match port.read_exact(HEADER_LEN, timeout, what).await {
+            Ok(h) => h,
+            Err(TrackerError::Timeout { .. }) if !stations.is_empty() => break,
+            Err(e) => return Err(e),
+        };
+        let header = Header::parse(&head).filter(|_| is_record_start(&head[..4]));
+        let Some(h) = header.filter(|h| h.size as usize == items.payload_len()) else {
+            return Err(TrackerError::BadReply {
+                what: what.into(),
+                detail: format!("not a record of output list {items}: header {head:02x?}"),
+            });
+        };
+        port.read_exact(h.size as usize, waits.reply_timeout, what).await?;
+        if !stations.contains(&h.station) {
+            stations.push(h.station);
+        }
+        timeout = waits.flush_quiet;
+    }
+    StationSet::from_stations(&stations)
+        .map_err(|e| TrackerError::BadReply { what: what.into(), detail: e.to_string() })
+}
+
+/// Checks, after the port came back, that the Liberty is still as [`startup`] left it:
+/// silenced, one poll whose records all decode with the session's stations, list and
+/// binary format. `Ok` means polling (or streaming) can go on at once; otherwise the
+/// caller runs the full start-up.
+pub async fn resume<W: Wire>(port: &mut W, session: &LibertySession, waits: &Waits) -> Result<(), TrackerError> {
+    silence(port, waits).await?;
+    test_poll(port, session, waits).await
 }
 
 /// Ends continuous output (`P`), leaving the device configured. The one frame `P` answers

@@ -58,7 +58,7 @@ pub mod lexer;
 pub mod record;
 
 pub use command::{Command, CommandParser, Filter, OutputFormat, StationSel};
-pub use host::{reset, shutdown, startup, LibertySession, LibertySetup};
+pub use host::{reset, resume, shutdown, startup, LibertySession, LibertySetup};
 pub use lexer::LibertyLexer;
 pub use record::{
     bytes_per_station, decode_ascii_record, decode_record, decode_station_map, encode_ascii_record,

@@ -1039,6 +1039,7 @@ fn session(n: usize, items: ItemList, mode: Mode) -> LibertySession {
         items,
         units: LibertyUnits::Inches,
         mode,
+        assumed: Vec::new(),
     }
 }
 
