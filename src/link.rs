@@ -6,6 +6,7 @@
 //! reconnects by itself: a watchdog reopens and resets the device when no complete frame
 //! came for a while, and a vanished port is retried with backoff until it reappears.
 
+pub mod plausible;
 pub mod port;
 
 use crate::frame::{monotonic_ns, Frame};
@@ -15,6 +16,7 @@ use crate::tracker::flock::{self, FlockSession, FlockSetup};
 use crate::tracker::liberty::{self, LibertySession, LibertySetup};
 use crate::tracker::{Lexer, LexerStats, Mode, Protocol, TrackerError, Waits};
 use crossbeam_channel::{Sender, TrySendError};
+use plausible::{Checker, Plausibility};
 use port::Port;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -43,6 +45,8 @@ pub struct LinkConfig {
     pub backoff_max: Duration,
     pub flock: FlockSetup,
     pub liberty: LibertySetup,
+    /// Limits a sample must meet to count as valid.
+    pub plausibility: Plausibility,
     /// Record every byte received into this raw byte log.
     pub log: Option<PathBuf>,
 }
@@ -63,6 +67,7 @@ impl LinkConfig {
             backoff_max: Duration::from_secs(2),
             flock: FlockSetup::default(),
             liberty: LibertySetup::default(),
+            plausibility: Plausibility::default(),
             log: None,
         }
     }
@@ -127,6 +132,8 @@ pub struct LinkStats {
     pub discarded_bytes: AtomicU64,
     pub rejected_records: AtomicU64,
     pub saturated_samples: AtomicU64,
+    /// Samples that decoded but no body could have produced (marked invalid).
+    pub implausible_samples: AtomicU64,
     pub reconnects: AtomicU64,
     /// Full start-up dialogues run (the first, and every reconnect that found the device
     /// changed).
@@ -151,6 +158,7 @@ pub struct LinkSnapshot {
     pub discarded_bytes: u64,
     pub rejected_records: u64,
     pub saturated_samples: u64,
+    pub implausible_samples: u64,
     pub reconnects: u64,
     pub startups: u64,
     pub resumes: u64,
@@ -168,6 +176,7 @@ impl LinkStats {
             discarded_bytes: self.discarded_bytes.load(Ordering::Relaxed),
             rejected_records: self.rejected_records.load(Ordering::Relaxed),
             saturated_samples: self.saturated_samples.load(Ordering::Relaxed),
+            implausible_samples: self.implausible_samples.load(Ordering::Relaxed),
             reconnects: self.reconnects.load(Ordering::Relaxed),
             startups: self.startups.load(Ordering::Relaxed),
             resumes: self.resumes.load(Ordering::Relaxed),
@@ -391,6 +400,14 @@ impl Session {
         }
     }
 
+    /// The device's position range in metres (the Flock's full scale; a Liberty states none).
+    fn range_m(&self) -> f32 {
+        match self {
+            Session::Flock(s) => s.full_scale_in() * 0.0254,
+            Session::Liberty(_) => f32::INFINITY,
+        }
+    }
+
     fn describe(&self) -> String {
         match self {
             Session::Flock(s) => format!(
@@ -494,7 +511,8 @@ async fn session(
         return fail(End::Lost(e.into()), port.take_log(), None);
     }
     stats.utilization_ppm.store((budget.utilization() * 1e6) as u64, Ordering::Relaxed);
-    let mut frames = FrameSide { lexer: dev.lexer(), tx, stats, flowing: false };
+    let checker = Checker::new(&cfg.plausibility, dev.range_m(), 1.0 / budget.wire_fps.max(1e-3));
+    let mut frames = FrameSide { lexer: dev.lexer(), checker, tx, stats, flowing: false };
     let end = carry(cfg, &dev, &mut port, &mut frames, stop, reconnect).await;
     if matches!(end, End::Stopped) {
         if let Err(e) = dev.shutdown(&mut port).await {
@@ -513,6 +531,7 @@ async fn session(
 /// The frame side of a session: the lexer and where frames go.
 struct FrameSide<'a> {
     lexer: Box<dyn Lexer>,
+    checker: Checker,
     tx: &'a Sender<LinkEvent>,
     stats: &'a LinkStats,
     flowing: bool,
@@ -521,6 +540,10 @@ struct FrameSide<'a> {
 impl FrameSide<'_> {
     fn emit(&mut self, mut frame: Frame) {
         frame.received_ns = monotonic_ns();
+        let implausible = self.checker.check(&mut frame);
+        if implausible > 0 {
+            self.stats.implausible_samples.fetch_add(implausible, Ordering::Relaxed);
+        }
         self.stats.frames.fetch_add(1, Ordering::Relaxed);
         if let Err(TrySendError::Full(_)) = self.tx.try_send(LinkEvent::Frame(frame)) {
             self.stats.overflow.fetch_add(1, Ordering::Relaxed);

@@ -7,6 +7,7 @@
 //! [`Config::validate`] checks everything the daemon relies on before it touches the device.
 
 use crate::frame::MAX_SENSORS;
+use crate::link::plausible::Plausibility;
 use crate::link::LinkConfig;
 use crate::pipeline::PipelineConfig;
 use crate::site::{Site, SiteMap};
@@ -110,6 +111,9 @@ pub struct TrackerConfig {
     pub sites: Vec<Site>,
     pub flock: FlockSetup,
     pub liberty: LibertySetup,
+    /// `[tracker.plausibility]`: the limits a sample must meet to count (see
+    /// [`Plausibility`] for where the defaults come from).
+    pub plausibility: Plausibility,
 }
 
 impl Default for TrackerConfig {
@@ -129,6 +133,7 @@ impl Default for TrackerConfig {
             sites: Site::ALL.to_vec(),
             flock: FlockSetup::default(),
             liberty: LibertySetup::default(),
+            plausibility: Plausibility::default(),
         }
     }
 }
@@ -309,6 +314,7 @@ impl Config {
         l.backoff_initial = Duration::from_millis(t.backoff_initial_ms);
         l.backoff_max = Duration::from_millis(t.backoff_max_ms);
         l.log = (!t.raw_log.as_os_str().is_empty()).then(|| t.raw_log.clone());
+        l.plausibility = t.plausibility.clone();
         l
     }
 
@@ -358,6 +364,7 @@ impl Config {
         if let Err(e) = self.link().check_budget() {
             return bad(format!("tracker: {e}"));
         }
+        t.plausibility.validate().map_err(ConfigError::Invalid)?;
         let c = &self.capture;
         if c.queue == 0 {
             return bad("capture.queue = 0".into());
