@@ -47,6 +47,11 @@ pub struct LinkConfig {
     pub liberty: LibertySetup,
     /// Limits a sample must meet to count as valid.
     pub plausibility: Plausibility,
+    /// Time between two measurements for the plausibility check; `None` (default): the
+    /// poll period, or the device's stream period. A simulator in lock step (`buyofu-sim
+    /// --max`) measures 1/rate apart in device time however fast it is polled: a replay
+    /// faster than real time gives that here, so that motion is judged at its own pace.
+    pub measurement_interval: Option<Duration>,
     /// Record every byte received into this raw byte log.
     pub log: Option<PathBuf>,
 }
@@ -68,6 +73,7 @@ impl LinkConfig {
             flock: FlockSetup::default(),
             liberty: LibertySetup::default(),
             plausibility: Plausibility::default(),
+            measurement_interval: None,
             log: None,
         }
     }
@@ -511,7 +517,8 @@ async fn session(
         return fail(End::Lost(e.into()), port.take_log(), None);
     }
     stats.utilization_ppm.store((budget.utilization() * 1e6) as u64, Ordering::Relaxed);
-    let checker = Checker::new(&cfg.plausibility, dev.range_m(), 1.0 / budget.wire_fps.max(1e-3));
+    let interval = cfg.measurement_interval.map_or(1.0 / budget.wire_fps.max(1e-3), |d| d.as_secs_f64());
+    let checker = Checker::new(&cfg.plausibility, dev.range_m(), interval);
     let mut frames = FrameSide { lexer: dev.lexer(), checker, tx, stats, flowing: false };
     let end = carry(cfg, &dev, &mut port, &mut frames, stop, reconnect).await;
     if matches!(end, End::Stopped) {

@@ -56,6 +56,10 @@ pub enum Bench {
         #[arg(long)]
         json: bool,
     },
+    /// Trust under faults: unplugs 3 s apart (reconnect times), a line with byte errors
+    /// (corrupt samples accepted, clean samples kept), SIGKILLs during a take (frames
+    /// lost); the simulator and the daemon, beside this binary.
+    Faults(crate::bench_faults::Args),
     /// Query latency of the inverted index (exact, within:1, ranked:10) against SQLite LIKE/GLOB
     /// and a linear scan, over generated basic motions.
     Search {
@@ -73,6 +77,7 @@ pub fn run(b: Bench) -> anyhow::Result<ExitCode> {
         Bench::Ingest { seconds, json } => ingest(seconds, json),
         Bench::Import { seconds, fps, json } => import(seconds, fps, json),
         Bench::Search { motions, json } => crate::bench_search::run(motions, json),
+        Bench::Faults(a) => crate::bench_faults::run(a),
     }
 }
 

@@ -1,6 +1,7 @@
 //! `buyofu`: the operator's and the downstream programmer's command.
 
 mod bench;
+mod bench_faults;
 mod bench_search;
 mod boundaries;
 mod client;
