@@ -579,3 +579,38 @@ impl Runner {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(errors: f64, seed: u64) -> Line {
+        Line::new(&SimConfig { line_errors: errors, seed, pace: Pace::Max, ..SimConfig::default() })
+    }
+
+    #[test]
+    fn line_errors_come_at_their_rate_in_all_three_kinds_and_repeat_with_the_seed() {
+        let clean: Vec<u8> = (0..100_000u32).map(|i| (i % 97) as u8).collect();
+        let mut a = line(0.01, 7);
+        let n = a.push(&clean);
+        assert!((800..1200).contains(&n), "{n} errors in 100000 bytes at 1e-2");
+        let sent: Vec<u8> = a.queue.iter().copied().collect();
+        assert_ne!(sent, clean);
+        let mut b = line(0.01, 7);
+        assert_eq!(b.push(&clean), n);
+        assert_eq!(b.queue.iter().copied().collect::<Vec<u8>>(), sent, "same seed, same errors");
+        let mut c = line(0.0, 7);
+        assert_eq!(c.push(&clean), 0);
+        assert_eq!(c.queue.len(), clean.len());
+        let corrupted = sent.iter().zip(&clean).take_while(|(x, y)| x == y).count();
+        assert!(corrupted < 1000, "the first error comes early");
+    }
+
+    #[test]
+    fn an_unpaced_line_sends_everything_at_once() {
+        let mut l = line(0.0, 1);
+        l.push(b"abc");
+        assert_eq!(l.due(), b"abc");
+        assert_eq!(l.wait(), None);
+    }
+}

@@ -376,13 +376,17 @@ fn line_run(bins: &Bins, dir: &Path, frames: usize, rate: f64, seed: u64) -> any
     std::fs::create_dir_all(dir)?;
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build()?;
     // The clean run has a margin so that every noisy frame finds its clean one.
-    let (clean, _) = replay(bins, dir, "clean", frames + 200, 0.0, seed, &rt)?;
+    let (clean, _) = replay(bins, dir, "clean", frames + REALIGN_WINDOW as usize, 0.0, seed, &rt)?;
     let (noisy, implausible) = replay(bins, dir, "noisy", frames, rate, seed, &rt)?;
     let mut bad = 0u64;
     let mut kept = 0u64;
     let mut offset: isize = 0;
     for (j, f) in noisy.iter().enumerate() {
-        offset = align(f, &clean, j as isize, offset);
+        let o = align(f, &clean, j as isize, offset);
+        if o != offset && std::env::var_os("BUYOFU_BENCH_DEBUG").is_some() {
+            eprintln!("frame {j}: offset {offset} -> {o}");
+        }
+        offset = o;
         let at = |d: isize| clean.get((j as isize + offset + d).max(0) as usize);
         for (i, s) in f.samples().iter().enumerate().filter(|(_, s)| s.valid) {
             let close = (-1..=1).filter_map(at).any(|c| {
@@ -415,15 +419,30 @@ fn line_run(bins: &Bins, dir: &Path, frames: usize, rate: f64, seed: u64) -> any
     })
 }
 
-/// The offset (clean index − noisy index) near `prev` at which most of `f`'s valid samples
-/// equal the clean frame's; `prev` when none does.
+/// The offset (clean index − noisy index) at which most of `f`'s valid samples equal the
+/// clean frame's: near `prev` when most match there, else anywhere within
+/// [`REALIGN_WINDOW`] (a start-up dialogue run again on the noisy line moves the
+/// measurements on); `prev` when no frame matches at all.
 fn align(f: &Frame, clean: &[Frame], j: isize, prev: isize) -> isize {
     let score = |o: isize| {
         let Some(c) = clean.get((j + o).max(0) as usize) else { return 0 };
         f.samples().iter().zip(c.samples()).filter(|(a, b)| a.valid && a.pose.pos.distance(b.pose.pos) < 1e-5).count()
     };
-    [0, 1, -1, 2, -2, 3, -3].iter().map(|d| prev + d).max_by_key(|&o| (score(o), -(o - prev).abs())).unwrap_or(prev)
+    let best = |range: &mut dyn Iterator<Item = isize>| {
+        range.map(|o| (score(o), -(o - prev).abs(), o)).max().map_or((0, prev), |(s, _, o)| (s, o))
+    };
+    let (near, o) = best(&mut (-3..=3).map(|d| prev + d));
+    if 2 * near > f.valid_count() {
+        return o;
+    }
+    match best(&mut (-REALIGN_WINDOW..=REALIGN_WINDOW).map(|d| prev + d)) {
+        (s, o) if 2 * s > f.valid_count() => o,
+        _ => prev,
+    }
 }
+
+/// How far (in frames) the alignment looks when it lost the noisy run.
+const REALIGN_WINDOW: isize = 400;
 
 /// One lock-step run of the simulator through the link: `frames` frames, and the samples
 /// the link found implausible.
