@@ -30,7 +30,8 @@ fn flock_15_birds_150_frames_as_json() {
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("tty");
     let l = link.to_str().unwrap();
-    let _s = sim(&["--protocol", "flock", "--sensors", "15", "--source", "synthetic", "--speed", "4", "--link", l]);
+    let _s =
+        sim(&["--protocol", "flock", "--sensors", "15", "--source", "synthetic", "--max", "--rate", "30", "--link", l]);
     let out = monitor(&["--port", l, "--protocol", "flock", "--sensors", "15", "--fast", "--frames", "150", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (frames, summary) = frames_and_summary(&out);
@@ -54,7 +55,19 @@ fn liberty_8_stations_and_15_refused_by_the_budget() {
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("tty");
     let l = link.to_str().unwrap();
-    let _s = sim(&["--protocol", "liberty", "--sensors", "8", "--source", "synthetic", "--speed", "4", "--link", l]);
+    let _s = sim(&[
+        "--protocol",
+        "liberty",
+        "--sensors",
+        "8",
+        "--source",
+        "synthetic",
+        "--max",
+        "--rate",
+        "30",
+        "--link",
+        l,
+    ]);
     let out = monitor(&["--port", l, "--protocol", "liberty", "--sensors", "8", "--fast", "--frames", "60", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (frames, _) = frames_and_summary(&out);
@@ -78,7 +91,19 @@ fn a_raw_log_replays_the_same_frames() {
         frames.into_iter().map(|f| f["sensors"].clone()).collect::<Vec<_>>()
     };
     let recorded = {
-        let _s = sim(&["--protocol", "flock", "--sensors", "15", "--source", "synthetic", "--speed", "4", "--link", l]);
+        let _s = sim(&[
+            "--protocol",
+            "flock",
+            "--sensors",
+            "15",
+            "--source",
+            "synthetic",
+            "--max",
+            "--rate",
+            "30",
+            "--link",
+            l,
+        ]);
         let out = monitor(&[
             "--port",
             l,
@@ -97,7 +122,9 @@ fn a_raw_log_replays_the_same_frames() {
     let replay = buyofu::rawlog::RawLog::read(&log).unwrap();
     assert_eq!(replay.header("protocol"), Some("flock"));
     assert!(replay.data_chunks().len() < replay.chunks.len(), "the log marks where start-up ended");
-    let _s = sim(&["--protocol", "flock", "--sensors", "15", "--source", log.to_str().unwrap(), "--link", l]);
+    // As fast as the monitor reads: at the line rate a chunk takes 17 ms to arrive, and a
+    // poll tick in the middle of one would end its frame early.
+    let _s = sim(&["--protocol", "flock", "--sensors", "15", "--source", log.to_str().unwrap(), "--max", "--link", l]);
     let out = monitor(&["--port", l, "--protocol", "flock", "--fast", "--frames", "30", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let replayed = frames_of(&out);

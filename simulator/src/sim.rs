@@ -251,6 +251,9 @@ struct Runner {
     next_unplug: Option<Instant>,
 }
 
+/// Seconds of the line rate the device's output buffer holds.
+const OUTPUT_BUFFER_S: f64 = 0.1;
+
 /// The serial line between the device and the host: its rate and its errors.
 struct Line {
     /// Bytes written by the device and not yet on the wire.
@@ -284,9 +287,9 @@ impl Line {
 
     /// Queues the device's bytes, with line errors applied; returns the errors made.
     fn push(&mut self, bytes: &[u8]) -> u64 {
-        // The device's output buffer holds a second of the line at most; beyond it the
+        // The device's output buffer holds a tenth of a second of the line; beyond it the
         // device's bytes are lost (a stream faster than the line, a host not reading).
-        if self.rate.is_some_and(|r| self.queue.len() as f64 > r) {
+        if self.rate.is_some_and(|r| self.queue.len() as f64 > r * OUTPUT_BUFFER_S) {
             return 0;
         }
         if self.errors == 0.0 {
@@ -320,8 +323,9 @@ impl Line {
             Some(r) => {
                 let idle = self.queue.is_empty();
                 self.credit += now.duration_since(self.last).as_secs_f64() * r;
-                // An idle line saves no credit for a later burst.
-                self.credit = if idle { 0.0 } else { self.credit.min(r) };
+                // An idle line saves no credit for a later burst, nor does a blocked one
+                // beyond 10 ms of the line.
+                self.credit = if idle { 0.0 } else { self.credit.min((r * 0.01).max(1.0)) };
                 (self.credit as usize).min(self.queue.len())
             }
         };
