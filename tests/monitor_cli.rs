@@ -13,6 +13,23 @@ fn sim(args: &[&str]) -> buyofu_sim::sim::SimHandle {
     cli::start(&Options::parse_from(argv)).expect("simulator starts")
 }
 
+/// The synthetic performer at its own pace: in lock step, each poll the next 1/30 s.
+fn performer(protocol: &str, sensors: &str, link: &str) -> buyofu_sim::sim::SimHandle {
+    sim(&[
+        "--protocol",
+        protocol,
+        "--sensors",
+        sensors,
+        "--source",
+        "synthetic",
+        "--max",
+        "--rate",
+        "30",
+        "--link",
+        link,
+    ])
+}
+
 fn monitor(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_buyofu")).arg("monitor").args(args).output().expect("buyofu runs")
 }
@@ -30,8 +47,7 @@ fn flock_15_birds_150_frames_as_json() {
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("tty");
     let l = link.to_str().unwrap();
-    let _s =
-        sim(&["--protocol", "flock", "--sensors", "15", "--source", "synthetic", "--max", "--rate", "30", "--link", l]);
+    let _s = performer("flock", "15", l);
     let out = monitor(&["--port", l, "--protocol", "flock", "--sensors", "15", "--fast", "--frames", "150", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (frames, summary) = frames_and_summary(&out);
@@ -48,6 +64,7 @@ fn flock_15_birds_150_frames_as_json() {
     assert!(z(&frames[0], 0) < z(&frames[0], 2) - 30.0);
     assert_eq!(summary["summary"]["frames"], 150);
     assert_eq!(summary["summary"]["rejected_records"], 0);
+    assert_eq!(summary["summary"]["implausible_samples"], 0, "a body's motion passes the plausibility check");
 }
 
 #[test]
@@ -55,19 +72,7 @@ fn liberty_8_stations_and_15_refused_by_the_budget() {
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("tty");
     let l = link.to_str().unwrap();
-    let _s = sim(&[
-        "--protocol",
-        "liberty",
-        "--sensors",
-        "8",
-        "--source",
-        "synthetic",
-        "--max",
-        "--rate",
-        "30",
-        "--link",
-        l,
-    ]);
+    let _s = performer("liberty", "8", l);
     let out = monitor(&["--port", l, "--protocol", "liberty", "--sensors", "8", "--fast", "--frames", "60", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (frames, _) = frames_and_summary(&out);
@@ -91,19 +96,7 @@ fn a_raw_log_replays_the_same_frames() {
         frames.into_iter().map(|f| f["sensors"].clone()).collect::<Vec<_>>()
     };
     let recorded = {
-        let _s = sim(&[
-            "--protocol",
-            "flock",
-            "--sensors",
-            "15",
-            "--source",
-            "synthetic",
-            "--max",
-            "--rate",
-            "30",
-            "--link",
-            l,
-        ]);
+        let _s = performer("flock", "15", l);
         let out = monitor(&[
             "--port",
             l,

@@ -110,14 +110,15 @@ async fn monitor(cfg: LinkConfig, a: Args) -> anyhow::Result<ExitCode> {
         "frames": printer.seq,
         "discarded_bytes": snap.discarded_bytes,
         "rejected_records": snap.rejected_records,
+        "implausible_samples": snap.implausible_samples,
         "reconnects": snap.reconnects,
     }});
     if a.json {
         println!("{summary}");
     } else {
         eprintln!(
-            "{} frames, {} bytes discarded, {} records rejected, {} reconnects",
-            printer.seq, snap.discarded_bytes, snap.rejected_records, snap.reconnects
+            "{} frames, {} bytes discarded, {} records rejected, {} samples implausible, {} reconnects",
+            printer.seq, snap.discarded_bytes, snap.rejected_records, snap.implausible_samples, snap.reconnects
         );
     }
     match result {
