@@ -170,8 +170,8 @@ fn liberty_without_station_map_takes_its_stations_from_records_and_resumes() {
 fn a_liberty_already_streaming_is_silenced_and_brought_up() {
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("tty");
-    let dev = LibertyDevice::new(LibertyDeviceConfig { sensors: 4, ..LibertyDeviceConfig::default() });
-    let _sim = spawn_sim(&link, Box::new(dev), 4);
+    let dev = LibertyDevice::new(LibertyDeviceConfig { sensors: 8, ..LibertyDeviceConfig::default() });
+    let _sim = spawn_sim(&link, Box::new(dev), 8);
     // An earlier host left it streaming binary records at 240 Hz (more than the line carries).
     {
         let mut p = serialport::new(link.to_str().unwrap(), 115_200).open_native().expect("pty opens");
@@ -179,10 +179,10 @@ fn a_liberty_already_streaming_is_silenced_and_brought_up() {
         std::thread::sleep(Duration::from_millis(300));
     }
     let rt = runtime();
-    let (h, rx) = start_link(&rt, link_config(&link, Protocol::Liberty, 4));
+    let (h, rx) = start_link(&rt, link_config(&link, Protocol::Liberty, 8));
     let (frames, notices) = collect(&rx, 10, Duration::from_secs(10));
     assert_eq!(frames.len(), 10, "notices {notices:?}; stats {:?}", h.stats.snapshot());
-    assert!(frames.iter().all(|f| f.valid_count() == 4));
+    assert!(frames.iter().all(|f| f.valid_count() == 8));
     assert_eq!(h.stats.snapshot().startups, 1, "brought up at the first attempt");
     rt.block_on(h.stop()).unwrap();
 }

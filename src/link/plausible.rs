@@ -2,7 +2,7 @@
 //!
 //! Neither protocol has a checksum, so a byte corrupted on the line can decode into a
 //! well-formed record whose values are wrong. Before a frame leaves the link each valid
-//! sample is checked against the device's range (finite, within the range, a unit
+//! sample is checked against the device's range (finite, each axis within the range, a unit
 //! quaternion) and against the sensor's last accepted sample: a move faster than
 //! [`Plausibility::max_speed_m_s`] or a turn faster than
 //! [`Plausibility::max_angular_speed_deg_s`] over the time between them is a jump no body
@@ -36,9 +36,10 @@ pub struct Plausibility {
     /// turn at up to about 2000–3000 °/s (only the long-axis spin of a pitcher's upper arm
     /// is known to be faster, about 7000 °/s, and no sensor of the suit sits there alone).
     pub max_angular_speed_deg_s: f32,
-    /// Farthest from the transmitter a sample may lie, metres. Default 3.66: the longest
-    /// range of either device, the Flock's 144 in full scale with an extended-range
-    /// transmitter (a Flock without one is held to its own, shorter full scale too).
+    /// Farthest from the transmitter a sample may lie along any axis, metres. Default
+    /// 3.66: the longest range of either device, the Flock's 144 in full scale (per axis)
+    /// with an extended-range transmitter (a Flock without one is held to its own, shorter
+    /// full scale too).
     pub max_range_m: f32,
 }
 
@@ -114,7 +115,10 @@ impl Checker {
     fn in_range(&self, s: &Sample) -> bool {
         let p = s.pose.pos;
         let q = s.pose.rot;
-        p.is_finite() && p.length() <= self.range_m && q.is_finite() && (q.length() - 1.0).abs() <= NORM_TOLERANCE
+        p.is_finite()
+            && p.abs().max_element() <= self.range_m
+            && q.is_finite()
+            && (q.length() - 1.0).abs() <= NORM_TOLERANCE
     }
 
     /// Whether `to` could follow `from`.
