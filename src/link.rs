@@ -474,42 +474,20 @@ async fn session(
     };
     port.set_log(log);
     let dev = match known {
-        Some(dev) => {
-            let checked = tokio::select! {
-                r = dev.resume(cfg, &mut port) => r,
-                _ = stop.changed() => return fail(End::Stopped, port.take_log(), Some(dev)),
-            };
-            match checked {
-                Ok(()) => {
-                    stats.resumes.fetch_add(1, Ordering::Relaxed);
-                    tracing::info!(port = %cfg.port, "device state as the last start-up left it; resuming");
-                    Some(dev)
-                }
-                // Gone again while checking: the device may still be as it was.
-                Err(e) if e.is_disconnect() => return fail(End::Lost(e), port.take_log(), Some(dev)),
-                Err(e) => {
-                    tracing::info!(port = %cfg.port, reason = %e, "device state differs; full start-up");
-                    None
-                }
-            }
-        }
+        Some(dev) => match check_known(cfg, stats, &mut port, stop, dev).await {
+            Ok(d) => d,
+            Err((end, dev)) => return fail(end, port.take_log(), Some(dev)),
+        },
         None => None,
     };
     let dev = match dev {
         Some(d) => d,
-        None => {
-            stats.startups.fetch_add(1, Ordering::Relaxed);
-            let started = tokio::select! {
-                s = Session::start(cfg, &mut port) => s,
-                _ = stop.changed() => return fail(End::Stopped, port.take_log(), None),
-            };
-            match started {
-                Ok(d) => d,
-                // A start-up cut short leaves the device in no known state: the next
-                // attempt starts it up from the beginning.
-                Err(e) => return fail(End::Lost(e), port.take_log(), None),
-            }
-        }
+        // A start-up cut short leaves the device in no known state: the next attempt
+        // starts it up from the beginning.
+        None => match start_up(cfg, stats, &mut port, stop).await {
+            Ok(d) => d,
+            Err(end) => return fail(end, port.take_log(), None),
+        },
     };
     stats.set_assumed(dev.assumed());
     let budget = dev.budget(cfg);
@@ -533,6 +511,49 @@ async fn session(
         _ => Some(dev),
     };
     Attempt { end, had_frames: frames.flowing, log: port.take_log(), known }
+}
+
+/// Checks the device on `port` against `dev`, the session its last start-up made:
+/// `Ok(Some)` to resume it, `Ok(None)` when it differs (a full start-up follows), `Err`
+/// when the attempt ends here — stopped, or the port gone again while checking, in which
+/// case the device may still be as it was and `dev` is kept.
+async fn check_known(
+    cfg: &LinkConfig,
+    stats: &LinkStats,
+    port: &mut Port,
+    stop: &mut watch::Receiver<bool>,
+    dev: Session,
+) -> Result<Option<Session>, (End, Session)> {
+    let checked = tokio::select! {
+        r = dev.resume(cfg, port) => r,
+        _ = stop.changed() => return Err((End::Stopped, dev)),
+    };
+    match checked {
+        Ok(()) => {
+            stats.resumes.fetch_add(1, Ordering::Relaxed);
+            tracing::info!(port = %cfg.port, "device state as the last start-up left it; resuming");
+            Ok(Some(dev))
+        }
+        Err(e) if e.is_disconnect() => Err((End::Lost(e), dev)),
+        Err(e) => {
+            tracing::info!(port = %cfg.port, reason = %e, "device state differs; full start-up");
+            Ok(None)
+        }
+    }
+}
+
+/// The full start-up dialogue.
+async fn start_up(
+    cfg: &LinkConfig,
+    stats: &LinkStats,
+    port: &mut Port,
+    stop: &mut watch::Receiver<bool>,
+) -> Result<Session, End> {
+    stats.startups.fetch_add(1, Ordering::Relaxed);
+    tokio::select! {
+        s = Session::start(cfg, port) => s.map_err(End::Lost),
+        _ = stop.changed() => Err(End::Stopped),
+    }
 }
 
 /// The frame side of a session: the lexer and where frames go.

@@ -175,6 +175,9 @@ fn unplugged_adapter_reconnects_within_3s_and_carries_on() {
     let link = dir.path().join("tty");
     let mut sc = sim_config(30.0, &link);
     sc.pace = Pace::Speed(1.0);
+    // Paced, but a reply well inside the poll period even on a busy machine (at 115200 baud
+    // one takes 17 of the 33 ms).
+    sc.baud = 1_000_000;
     let sim = sim::spawn(sc, flock_device(15, Some(1), 100.0), Feed::Motion(Box::new(Analytic { n: 15 }))).unwrap();
     let rt = runtime();
     let (h, rx) = start_link(&rt, link_config(&link, Protocol::Flock, 15));

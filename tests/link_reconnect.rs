@@ -1,4 +1,4 @@
-//! Faults over real pseudo-terminals, the simulator at its line rate: a device that kept
+//! Faults over real pseudo-terminals, the simulator paced by its line rate: a device that kept
 //! running is resumed without the start-up dialogue, one that lost its power gets the full
 //! start-up, an unplug during a start-up restarts it, and each loss gives one DEVICE `lost`
 //! and one `reconnected` however many attempts the return takes (also with the simulator's
@@ -22,9 +22,16 @@ use std::path::Path;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
+/// A simulator in real time. Its line runs at 1 Mbaud: paced, but with a reply well inside
+/// the poll period even on a busy machine (at 115200 baud 15 records take 17 of the 33 ms).
 fn spawn_sim(link: &Path, dev: Box<dyn Device>, n: usize) -> SimHandle {
-    let cfg =
-        SimConfig { rate_hz: 30.0, pace: Pace::Speed(1.0), link: Some(link.to_path_buf()), ..SimConfig::default() };
+    let cfg = SimConfig {
+        rate_hz: 30.0,
+        pace: Pace::Speed(1.0),
+        baud: 1_000_000,
+        link: Some(link.to_path_buf()),
+        ..SimConfig::default()
+    };
     sim::spawn(cfg, dev, Feed::Motion(Box::new(Analytic { n }))).expect("simulator starts")
 }
 
@@ -172,7 +179,7 @@ fn a_liberty_already_streaming_is_silenced_and_brought_up() {
     let link = dir.path().join("tty");
     let dev = LibertyDevice::new(LibertyDeviceConfig { sensors: 8, ..LibertyDeviceConfig::default() });
     let _sim = spawn_sim(&link, Box::new(dev), 8);
-    // An earlier host left it streaming binary records at 240 Hz (more than the line carries).
+    // An earlier host left it streaming binary records at 240 Hz (8 stations: 69 kB/s).
     {
         let mut p = serialport::new(link.to_str().unwrap(), 115_200).open_native().expect("pty opens");
         p.write_all(b"\rF1\rO*,2,4,9\rC\r").unwrap();
