@@ -21,7 +21,15 @@ const FLOCK_POS_LSB: f32 = 144.0 / 8192.0 * 0.0254 * 1.01;
 const FLOCK_ANG_LSB: f32 = (180.0f32 / 8192.0 * 1.5).to_radians();
 
 fn sim_config(rate_hz: f64, link: &Path) -> SimConfig {
-    SimConfig { rate_hz, pace: Pace::Max, frames: None, seed: 7, noise: Noise::NONE, link: Some(link.to_path_buf()) }
+    SimConfig {
+        rate_hz,
+        pace: Pace::Max,
+        frames: None,
+        seed: 7,
+        noise: Noise::NONE,
+        link: Some(link.to_path_buf()),
+        ..SimConfig::default()
+    }
 }
 
 fn link_config(link: &Path, protocol: Protocol, sensors: usize) -> LinkConfig {
@@ -167,6 +175,9 @@ fn unplugged_adapter_reconnects_within_3s_and_carries_on() {
     let link = dir.path().join("tty");
     let mut sc = sim_config(30.0, &link);
     sc.pace = Pace::Speed(1.0);
+    // Paced, but a reply well inside the poll period even on a busy machine (at 115200 baud
+    // one takes 17 of the 33 ms).
+    sc.baud = 1_000_000;
     let sim = sim::spawn(sc, flock_device(15, Some(1), 100.0), Feed::Motion(Box::new(Analytic { n: 15 }))).unwrap();
     let rt = runtime();
     let (h, rx) = start_link(&rt, link_config(&link, Protocol::Flock, 15));
