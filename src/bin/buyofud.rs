@@ -33,6 +33,10 @@ struct Args {
     /// Directory of control.sock and query.sock (overrides daemon.run_dir).
     #[arg(long, value_name = "DIR")]
     run_dir: Option<PathBuf>,
+    /// Serve the browser console on ADDR (overrides web.listen): IP:PORT, localhost:PORT or
+    /// a port (loopback).
+    #[arg(long, value_name = "ADDR")]
+    web: Option<String>,
     /// Validate the configuration (with the overrides), print it, and exit.
     #[arg(long)]
     check_config: bool,
@@ -74,6 +78,9 @@ fn main() -> ExitCode {
     }
     if let Some(r) = args.run_dir {
         config.daemon.run_dir = r;
+    }
+    if let Some(w) = args.web {
+        config.web.listen = w;
     }
     let origin = origin.map_or_else(|| "the defaults (no configuration file)".to_string(), |p| p.display().to_string());
     if args.check_config {

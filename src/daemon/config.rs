@@ -49,6 +49,7 @@ pub struct Config {
     pub watch: WatchConfig,
     pub pipeline: PipelineConfig,
     pub search: SearchConfig,
+    pub web: WebConfig,
 }
 
 /// `[daemon]`: sockets, database, standard model, clients.
@@ -196,6 +197,42 @@ pub struct SearchConfig {
     /// Reject distance of `nearest` (mean level difference): a motion farther than this from
     /// the name nearest to it is retrieved for no name. `None`: no rejection.
     pub reject: Option<f32>,
+}
+
+/// `[web]`: the browser console (README, "The browser console"; docs/PROTOCOL.md, WebSocket).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct WebConfig {
+    /// Address of the console's HTTP and WebSocket server; empty: no console. A bare port
+    /// (`"8790"`) or `localhost:PORT` is loopback; any other host must be an IP address,
+    /// given explicitly (`"0.0.0.0:8790"` serves every interface).
+    pub listen: String,
+    /// Host names, besides `localhost` and IP addresses, by which the page may be reached
+    /// (the `Host` header): any other is refused, so that a page of another site cannot
+    /// reach the console through DNS rebinding.
+    pub hosts: Vec<String>,
+}
+
+impl WebConfig {
+    /// The address to bind; `None` when the console is off.
+    pub fn addr(&self) -> Result<Option<std::net::SocketAddr>, ConfigError> {
+        let l = self.listen.trim();
+        if l.is_empty() {
+            return Ok(None);
+        }
+        let loopback = std::net::Ipv4Addr::LOCALHOST;
+        if let Ok(port) = l.parse::<u16>() {
+            return Ok(Some((loopback, port).into()));
+        }
+        if let Some(port) = l.strip_prefix("localhost:").and_then(|p| p.parse::<u16>().ok()) {
+            return Ok(Some((loopback, port).into()));
+        }
+        l.parse().map(Some).map_err(|_| {
+            ConfigError::Invalid(format!(
+                "web.listen = {l:?}: give IP:PORT (\"127.0.0.1:8790\"), localhost:PORT or a port"
+            ))
+        })
+    }
 }
 
 impl Default for SearchConfig {
@@ -409,6 +446,10 @@ impl Config {
         }
         if let Some(r) = s.reject.filter(|r| !(r.is_finite() && *r >= 0.0)) {
             return bad(format!("search.reject = {r}: a distance in levels, ≥ 0 (leave it out for no rejection)"));
+        }
+        self.web.addr()?;
+        if let Some(h) = self.web.hosts.iter().find(|h| h.is_empty() || h.contains([':', '/', ' '])) {
+            return bad(format!("web.hosts: {h:?} is not a host name (no port, scheme or path)"));
         }
         self.standard_model()?;
         Ok(())

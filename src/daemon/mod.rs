@@ -19,6 +19,7 @@
 //!   [`watch`]: pushed events; [`json`]: the objects' shapes.
 //! - [`server`]: connections and command dispatch; [`sockets`]: run directory and socket
 //!   files, modes and group, stale and live sockets, socket activation.
+//! - [`web`]: the browser console, its page and its WebSocket bridged onto [`server`].
 
 pub mod actors;
 pub mod calibration;
@@ -38,6 +39,7 @@ pub mod search;
 pub mod server;
 pub mod sockets;
 pub mod watch;
+pub mod web;
 
 use anyhow::Context;
 use config::Config;
@@ -81,7 +83,19 @@ pub fn run(config: Config) -> anyhow::Result<()> {
     }
 
     // The sockets, before the device is touched: a refused start leaves it alone.
-    let (control_l, query_l, bound) = listeners(&config, activated, gid)?;
+    let (control_l, query_l, mut bound) = listeners(&config, activated, gid)?;
+    let web = match console(&config, gid) {
+        Ok(w) => w,
+        Err(e) => {
+            for p in &bound {
+                let _ = std::fs::remove_file(p);
+            }
+            return Err(e.into());
+        }
+    };
+    if let Some(w) = &web {
+        bound.extend(w.files.iter().cloned());
+    }
 
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -89,7 +103,7 @@ pub fn run(config: Config) -> anyhow::Result<()> {
         .enable_all()
         .build()
         .context("starting the tokio runtime")?;
-    let result = rt.block_on(serve(config, store, model, sites, pipeline, control_l, query_l));
+    let result = rt.block_on(serve(config, store, model, sites, pipeline, control_l, query_l, web));
     // A handler still waiting (a calibrate) must not hold the exit up.
     rt.shutdown_timeout(std::time::Duration::from_secs(2));
     for p in bound {
@@ -135,6 +149,14 @@ fn listeners(
     }
 }
 
+/// The web console's listener and token, when `[web] listen` is set; the token's group is
+/// the control socket's.
+fn console(config: &Config, gid: Option<u32>) -> anyhow::Result<Option<web::Bound>> {
+    let Some(addr) = config.web.addr()? else { return Ok(None) };
+    Ok(Some(web::bind(addr, &config.daemon.run_dir, gid)?))
+}
+
+#[allow(clippy::too_many_arguments)]
 async fn serve(
     config: Config,
     store: crate::store::Store,
@@ -143,6 +165,7 @@ async fn serve(
     pipeline: crate::pipeline::PipelineConfig,
     control_l: std::os::unix::net::UnixListener,
     query_l: std::os::unix::net::UnixListener,
+    web: Option<web::Bound>,
 ) -> anyhow::Result<()> {
     use tokio::signal::unix::{signal, SignalKind};
     let mut term = signal(SignalKind::terminate()).context("installing the SIGTERM handler")?;
@@ -188,6 +211,10 @@ async fn serve(
     });
     let tables = Arc::new(server::Tables { control: control::commands(), query: query::commands() });
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let console = web.map(|w| {
+        tracing::info!("web console on {} (the token is in {})", w.url(), w.files[0].display());
+        tokio::spawn(web::serve(w, ctx.clone(), tables.clone(), stop_rx.clone()))
+    });
     let servers = [
         tokio::spawn(server::serve(control_l, call::Socket::Control, ctx.clone(), tables.clone(), stop_rx.clone())),
         tokio::spawn(server::serve(query_l, call::Socket::Query, ctx.clone(), tables, stop_rx)),
@@ -212,6 +239,13 @@ async fn serve(
     let _ = stop_tx.send(true);
     for s in servers {
         let _ = s.await;
+    }
+    if let Some(c) = console {
+        // Its WebSockets end with the connections behind them; a browser holding an idle
+        // HTTP connection open does not hold the exit up.
+        if tokio::time::timeout(std::time::Duration::from_secs(2), c).await.is_err() {
+            tracing::debug!("web console: connections still open at exit");
+        }
     }
     // The take is closed (every frame flushed) before the link lets go of the device.
     let c = capture.clone();

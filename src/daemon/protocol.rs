@@ -75,6 +75,8 @@ pub enum Code {
     TooLarge,
     /// A fault of the daemon or its database (the message says which).
     Internal,
+    /// A control command on the web console's WebSocket without the daemon's web token.
+    Unauthorized,
 }
 
 impl Code {
@@ -101,11 +103,12 @@ impl Code {
             Code::NoSharedRanges => "no_shared_ranges",
             Code::TooLarge => "too_large",
             Code::Internal => "internal",
+            Code::Unauthorized => "unauthorized",
         }
     }
 
     /// Every code (for the documentation test).
-    pub const ALL: [Code; 21] = [
+    pub const ALL: [Code; 22] = [
         Code::LineTooLong,
         Code::BadJson,
         Code::NotObject,
@@ -127,6 +130,7 @@ impl Code {
         Code::NotTaught,
         Code::TooLarge,
         Code::Internal,
+        Code::Unauthorized,
     ];
 }
 

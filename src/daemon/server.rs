@@ -92,6 +92,20 @@ pub async fn serve(
     }
 }
 
+/// Serves one connection that came another way than a listener: the web console bridges
+/// each WebSocket onto one end of a socket pair ([`super::web`]), so that it is served by
+/// this very loop. `clients` counts the connections of its kind against `max_clients`.
+pub fn spawn_connection(
+    stream: UnixStream,
+    socket: Socket,
+    ctx: Arc<Ctx>,
+    tables: Arc<Tables>,
+    shutdown: watch::Receiver<bool>,
+    clients: Arc<AtomicUsize>,
+) {
+    tokio::spawn(Conn { ctx, tables, socket, shutdown, clients }.run(stream));
+}
+
 /// The writing half, every write under the stuck deadline.
 pub struct Out {
     wr: OwnedWriteHalf,
