@@ -14,6 +14,7 @@ mod online;
 mod search;
 mod show;
 mod table;
+mod web_url;
 mod words;
 
 use clap::{Parser, Subcommand};
@@ -77,6 +78,8 @@ enum Command {
     Poll(online::PollArgs),
     /// Frames, motions and device notices as they happen (query socket).
     Watch(online::WatchArgs),
+    /// The browser console's URL, with the token that lets the page run control commands.
+    WebUrl,
     /// Search by motion name, by example (--like) or by key (query socket, or --db offline).
     Search(SearchArgs),
     /// Import BVH or ASF/AMC files into a database (offline: no daemon on it).
@@ -159,6 +162,7 @@ fn run(command: Command, s: &SocketArgs) -> anyhow::Result<ExitCode> {
         Command::Motion(a) => online::motion(a, s),
         Command::Poll(a) => online::poll(a, s),
         Command::Watch(a) => online::watch(a, s),
+        Command::WebUrl => web_url::run(s),
         Command::Search(a) => {
             let q = SearchQuery {
                 name: a.name,
