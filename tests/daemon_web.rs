@@ -16,8 +16,13 @@ use std::time::{Duration, Instant};
 use tungstenite::client::IntoClientRequest;
 use tungstenite::Message;
 
-fn web_rig() -> Rig {
-    Rig::start(RigOptions { extra: "[web]\nlisten = \"127.0.0.1:0\"\n".into(), ..RigOptions::default() })
+/// One test at a time: the capture rate measured in one must not share the two cores with
+/// the other's browser.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn web_rig(extra: &str) -> Rig {
+    let extra = format!("[web]\nlisten = \"127.0.0.1:0\"\n\n{extra}");
+    Rig::start(RigOptions { extra, ..RigOptions::default() })
 }
 
 /// `http://127.0.0.1:PORT/` and the token, from the files the daemon wrote.
@@ -79,7 +84,8 @@ fn http_status(url: &str, path: &str, headers: &str) -> String {
 
 #[test]
 fn the_websocket_speaks_the_sockets_protocol_and_refuses_what_it_must() {
-    let rig = web_rig();
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let rig = web_rig("[watch]\nstuck_ms = 600\n");
     let (url, token) = url_and_token(&rig);
     let host = host_of(&url);
     let mode = std::fs::metadata(rig.run_dir.join("web-token")).unwrap().permissions().mode() & 0o7777;
@@ -146,12 +152,54 @@ fn the_websocket_speaks_the_sockets_protocol_and_refuses_what_it_must() {
         }
         assert!(Instant::now() < deadline, "no FRAME pushed");
     }
+
+    // Capture first: a browser that watches and never reads slows nothing, and is let go.
+    let mut stuck = stuck_watcher(&url);
+    let t0 = Instant::now();
     let started = ask(&mut c, json!({"cmd": "take.start", "actor": "W", "id": 7}));
     assert_eq!(started["class"], "ACK", "{started}");
+    std::thread::sleep(Duration::from_secs(3));
     let stopped = ask(&mut c, json!({"cmd": "take.stop", "id": 8}));
     assert_eq!(stopped["class"], "ACK", "{stopped}");
+    let elapsed = t0.elapsed().as_secs_f64();
+    let frames = stopped["frames"].as_u64().unwrap() as f64;
+    assert!(frames >= 0.93 * 30.0 * elapsed, "{frames} frames in {elapsed:.2} s with a stuck browser");
+    let dev = qc.ok(json!({"cmd": "devices"}));
+    assert_eq!(dev["devices"][0]["overflow"], 0, "{dev}");
     let takes = qc.ok(json!({"cmd": "takes"}));
     assert_eq!(takes["takes"][0]["actor"], "W", "{takes}");
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let closed = loop {
+        match stuck.read() {
+            Ok(Message::Close(c)) => break c.map(|c| c.reason.to_string()).unwrap_or_default(),
+            Ok(_) => assert!(Instant::now() < deadline, "the stuck WebSocket is still open"),
+            Err(e) => break e.to_string(),
+        }
+    };
+    assert!(!closed.is_empty());
+}
+
+/// A WebSocket that watches every frame with a tiny receive buffer, and is then never read.
+fn stuck_watcher(url: &str) -> Ws {
+    use std::os::fd::AsRawFd;
+    let s = std::net::TcpStream::connect(host_of(url)).unwrap();
+    let v: libc::c_int = 4096;
+    // SAFETY: setsockopt on our own socket with a c_int.
+    unsafe {
+        libc::setsockopt(
+            s.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_RCVBUF,
+            &v as *const _ as *const libc::c_void,
+            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        );
+    }
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let req = format!("ws://{}/ws", host_of(url)).into_client_request().unwrap();
+    let (ws, _) = tungstenite::client(req, tungstenite::stream::MaybeTlsStream::Plain(s)).expect("handshake");
+    let mut ws = ws;
+    ws.send(Message::Text(json!({"cmd": "watch", "frames": "raw", "id": 1}).to_string().into())).unwrap();
+    ws
 }
 
 fn screenshot_dir() -> std::path::PathBuf {
@@ -185,8 +233,9 @@ fn the_console_in_a_real_browser() {
         eprintln!("SKIPPED: the browser test needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)");
         return;
     };
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let t0 = Instant::now();
-    let rig = web_rig();
+    let rig = web_rig("");
     let (url, token) = url_and_token(&rig);
     let out = screenshot_dir();
     let b = webdriver::Browser::start(driver, browser, 1400, 1000);
@@ -201,6 +250,11 @@ fn the_console_in_a_real_browser() {
     assert_eq!(printed, format!("{url}#token={token}"));
     b.goto(&printed);
     b.wait_text("#conn", "connected · control", secs(10));
+    // The console log is read: a message logged now is seen, and nothing else was logged.
+    b.js("console.error('buyofu-probe')", json!([]));
+    let log = b.console();
+    assert!(log.iter().any(|(_, m)| m.contains("buyofu-probe")), "the browser's log is not read: {log:?}");
+    assert_eq!(log.len(), 1, "console messages while loading: {log:?}");
 
     // Calibrate from the page while the performer stands still.
     b.key("2");

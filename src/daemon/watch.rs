@@ -113,7 +113,8 @@ pub fn configure(req: &Request, watcher: &mut Option<Watcher>, ctx: &Ctx, fd: i3
     ))
 }
 
-fn set_send_buffer(fd: i32, bytes: usize) {
+/// Sets a connection's kernel send buffer (`bytes` = 0: the system's default).
+pub fn set_send_buffer(fd: i32, bytes: usize) {
     if bytes == 0 {
         return;
     }

@@ -20,7 +20,9 @@ use axum::http::{header, HeaderMap, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
+use axum::serve::ListenerExt;
 use axum::Router;
+use std::os::fd::AsRawFd;
 use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -108,6 +110,13 @@ pub async fn serve(bound: Bound, ctx: Arc<Ctx>, tables: Arc<Tables>, shutdown: w
             return;
         }
     };
+    // Frames go out as they come (no Nagle delay); a small send buffer, as for a socket's
+    // watcher, so that a browser that takes nothing is noticed soon.
+    let send_buffer = web.ctx.config.watch.send_buffer;
+    let listener = listener.tap_io(move |tcp| {
+        let _ = tcp.set_nodelay(true);
+        super::watch::set_send_buffer(tcp.as_raw_fd(), send_buffer);
+    });
     let app = Router::new()
         .route("/", get(|| async { assets::page(assets::INDEX) }))
         .route("/app.js", get(|| async { assets::page(assets::APP_JS) }))
