@@ -96,7 +96,10 @@ fn the_websocket_speaks_the_sockets_protocol_and_refuses_what_it_must() {
     assert!(page.starts_with("HTTP/1.1 200"), "{page}");
     let lower = page.to_ascii_lowercase();
     assert!(lower.contains("content-security-policy: default-src 'none'; script-src 'self'"), "{page}");
-    assert!(!lower.contains("http://") || !lower.contains("<script src=\"http"), "the page loads nothing from elsewhere");
+    assert!(
+        !lower.contains("http://") || !lower.contains("<script src=\"http"),
+        "the page loads nothing from elsewhere"
+    );
     let rebound = http_status(&url, "/", "Host: evil.example:8790\r\n");
     assert!(rebound.starts_with("HTTP/1.1 403"), "{rebound}");
 

@@ -90,7 +90,7 @@ pub fn run(config: Config) -> anyhow::Result<()> {
             for p in &bound {
                 let _ = std::fs::remove_file(p);
             }
-            return Err(e.into());
+            return Err(e);
         }
     };
     if let Some(w) = &web {

@@ -22,9 +22,9 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::serve::ListenerExt;
 use axum::Router;
-use std::os::fd::AsRawFd;
 use std::collections::HashMap;
 use std::net::SocketAddr;
+use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicUsize;
 use std::sync::Arc;
@@ -100,16 +100,22 @@ pub struct Web {
 /// Serves the console until `shutdown` turns true.
 pub async fn serve(bound: Bound, ctx: Arc<Ctx>, tables: Arc<Tables>, shutdown: watch::Receiver<bool>) {
     let hosts = ctx.config.web.hosts.clone();
-    let web =
-        Arc::new(Web { ctx, tables, shutdown: shutdown.clone(), token: bound.token, hosts, clients: Default::default() });
-    let listener = match bound.listener.set_nonblocking(true).and_then(|()| tokio::net::TcpListener::from_std(bound.listener))
-    {
-        Ok(l) => l,
-        Err(e) => {
-            tracing::error!("web console: {e}");
-            return;
-        }
-    };
+    let web = Arc::new(Web {
+        ctx,
+        tables,
+        shutdown: shutdown.clone(),
+        token: bound.token,
+        hosts,
+        clients: Default::default(),
+    });
+    let listener =
+        match bound.listener.set_nonblocking(true).and_then(|()| tokio::net::TcpListener::from_std(bound.listener)) {
+            Ok(l) => l,
+            Err(e) => {
+                tracing::error!("web console: {e}");
+                return;
+            }
+        };
     // Frames go out as they come (no Nagle delay); a small send buffer, as for a socket's
     // watcher, so that a browser that takes nothing is noticed soon.
     let send_buffer = web.ctx.config.watch.send_buffer;

@@ -43,6 +43,11 @@ pub struct Args {
     /// The kata's seed (the same for every actor).
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Then leave buyofud running on the demo's database, with the browser console on ADDR
+    /// (default 127.0.0.1:8790) and a simulator performing the first actor's kata live, and
+    /// print the console's URL (the files are kept).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8790")]
+    web: Option<String>,
 }
 
 /// `buyofu eval`'s default key, picked on the Shorin-ryu sessions (README, Retrieval evaluation):
@@ -280,7 +285,8 @@ fn demo(a: &Args, scene: &mut Scene, sim_bin: &Path, daemon_bin: &Path, started:
     let text = format!(
         "[daemon]\nrun_dir = {run:?}\ndb = {db:?}\nlog = \"info,sled=warn\"\n\n\
          [tracker]\nport = {tty:?}\nfast_startup = true\nwatchdog_ms = 1000\nbackoff_max_ms = 200\n\n\
-         [capture]\ncalibration_timeout_s = 10.0\n\n[pipeline]\nboundaries = \"detected\"\n{key}",
+         [capture]\ncalibration_timeout_s = 10.0\n\n{web}[pipeline]\nboundaries = \"detected\"\n{key}",
+        web = a.web.as_ref().map_or(String::new(), |w| format!("[web]\nlisten = {w:?}\n\n")),
         run = run_dir.display().to_string(),
         db = dir.join("db").display().to_string(),
         tty = tty.display().to_string(),
@@ -453,7 +459,55 @@ fn demo(a: &Args, scene: &mut Scene, sim_bin: &Path, daemon_bin: &Path, started:
         println!("{}", by_hand(&a.mode));
         println!("done in {seconds:.1} s");
     }
+    if a.web.is_some() {
+        match query {
+            Some(_) => leave_running(a, scene, sim_bin, daemon, &bvh_of(0), &tty, &run_dir)?,
+            None => progress(a.json, "--web: this buyofud has no search commands; it was stopped, so no console"),
+        }
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--web`: buyofud keeps running with its console, a simulator performs the first actor's
+/// kata on its port again and again, and the files stay.
+fn leave_running(
+    a: &Args,
+    scene: &mut Scene,
+    sim_bin: &Path,
+    daemon: usize,
+    bvh: &Path,
+    tty: &Path,
+    run_dir: &Path,
+) -> anyhow::Result<()> {
+    let mut sim = Command::new(sim_bin);
+    sim.arg("--source").arg(bvh).args(["--still", "2", "--rate", "30", "--link"]).arg(tty);
+    let s = scene.spawn("buyofu-sim (live)", sim, &scene.dir.join("buyofu-sim.log"))?;
+    let url = std::fs::read_to_string(run_dir.join(buyofu::daemon::web::URL_FILE))
+        .context("reading the console's URL (web-url in the run directory)")?;
+    let token = std::fs::read_to_string(run_dir.join(buyofu::daemon::web::TOKEN_FILE))
+        .context("reading the console's token (web-token in the run directory)")?;
+    let url = format!("{}#token={}", url.trim(), token.trim());
+    scene.keep = true;
+    // Taken out of the scene, so that it does not stop them; s > daemon.
+    let sim = scene.children.remove(s).1;
+    let d = scene.children.remove(daemon).1;
+    if a.json {
+        println!("{}", json!({"web": url, "buyofud_pid": d.id(), "sim_pid": sim.id(), "dir": scene.dir}));
+    } else {
+        println!();
+        println!("The browser console: {url}");
+        println!(
+            "buyofud (pid {}) serves the demo's database in {}, buyofu-sim (pid {}) performs live; \
+             stop them with: kill {} {}",
+            d.id(),
+            scene.dir.display(),
+            sim.id(),
+            d.id(),
+            sim.id()
+        );
+        println!("buyofu commands reach it with --socket-dir {}", run_dir.display());
+    }
+    Ok(())
 }
 
 /// Table 1, columns as wide as the names.
