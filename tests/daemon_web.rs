@@ -315,6 +315,10 @@ fn the_console_in_a_real_browser() {
     });
     b.click(&format!("#timeline .motion[data-motion=\"{named}\"]"));
     b.wait_text("#take-player .player-title", &format!("motion #{named}"), secs(10));
+    b.click("#btn-play-take");
+    let all = b.wait_text("#take-player .player-title", "all", secs(10));
+    let stored = rig.query().ok(json!({"cmd": "takes"}))["takes"][0]["frames"].as_u64().unwrap();
+    assert!(all.contains(&format!("all {stored} frames")), "{all}: the take has {stored}");
     std::fs::write(out.join("take.png"), b.shot()).unwrap();
 
     // Search: the page shows the hits `buyofu search` gives, and plays one.

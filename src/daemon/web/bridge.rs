@@ -120,7 +120,7 @@ pub async fn run(mut ws: WebSocket, web: Arc<Web>, grant: Grant) {
             m = ws.recv() => match m {
                 Some(Ok(Message::Text(t))) => {
                     if !request(&mut ws, &web, grant, &mut query, &mut control, t.as_str(), stuck).await {
-                        break "the browser takes no data";
+                        break "the connection is stuck";
                     }
                 }
                 Some(Ok(Message::Binary(_))) => {
