@@ -62,3 +62,62 @@ fn a_bad_search_mode_is_refused_before_anything_starts() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("search mode 'sideways'"));
 }
+
+/// Whether process `pid` is gone (or a zombie nobody reaped yet).
+fn gone(pid: i32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Err(_) => true,
+        Ok(s) => s.rsplit_once(") ").is_some_and(|(_, rest)| rest.starts_with('Z')),
+    }
+}
+
+#[test]
+fn demo_web_leaves_the_daemon_serving_its_console() {
+    build_simulator();
+    let tmp = tempfile::tempdir().unwrap();
+    let keep = tmp.path().join("demo");
+    let out = Command::new(env!("CARGO_BIN_EXE_buyofu"))
+        .args(["demo", "--json", "--tempo", "16", "--web", "127.0.0.1:0", "--keep"])
+        .arg(&keep)
+        .output()
+        .expect("buyofu demo runs");
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{}\nstdout: {stdout}\nstderr: {stderr}", out.status);
+    let v: Value = serde_json::from_str(stdout.lines().last().expect("a line")).expect("JSON");
+    let web = &v["web"];
+    let pids = [web["buyofud_pid"].as_i64().unwrap() as i32, web["sim_pid"].as_i64().unwrap() as i32];
+    let check = || {
+        let url = web["url"].as_str().unwrap();
+        let printed = Command::new(env!("CARGO_BIN_EXE_buyofu"))
+            .args(["web-url", "--socket-dir"])
+            .arg(keep.join("run"))
+            .output()
+            .unwrap();
+        assert_eq!(String::from_utf8_lossy(&printed.stdout).trim(), url);
+        let host = url.trim_start_matches("http://").split('/').next().unwrap();
+        let mut s = std::net::TcpStream::connect(host).unwrap();
+        use std::io::{Read, Write};
+        write!(s, "GET / HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n").unwrap();
+        let mut page = String::new();
+        s.read_to_string(&mut page).unwrap();
+        assert!(page.starts_with("HTTP/1.1 200") && page.contains("buyofu console"), "{page}");
+        let takes = Command::new(env!("CARGO_BIN_EXE_buyofu"))
+            .args(["takes", "--json", "--socket-dir"])
+            .arg(keep.join("run"))
+            .output()
+            .unwrap();
+        let takes: Value = serde_json::from_slice(&takes.stdout).expect("takes");
+        assert_eq!(takes["takes"].as_array().unwrap().len(), 3, "the demo's data: {takes}");
+    };
+    let result = std::panic::catch_unwind(check);
+    for pid in pids {
+        // SAFETY: kill(2) on the processes the demo left for us to stop.
+        unsafe { libc::kill(pid, libc::SIGTERM) };
+    }
+    let deadline = Instant::now() + std::time::Duration::from_secs(10);
+    while !pids.iter().all(|p| gone(*p)) && Instant::now() < deadline {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    result.unwrap();
+    assert!(pids.iter().all(|p| gone(*p)), "buyofud and buyofu-sim stop on SIGTERM");
+}

@@ -446,8 +446,20 @@ fn demo(a: &Args, scene: &mut Scene, sim_bin: &Path, daemon_bin: &Path, started:
         rows,
     };
     let seconds = started.elapsed().as_secs_f64();
+    let web = match (&a.web, &query) {
+        (Some(_), Some(_)) => Some(leave_running(scene, sim_bin, daemon, &bvh_of(0), &tty, &run_dir)?),
+        (Some(_), None) => {
+            progress(a.json, "--web: this buyofud has no search commands; it was stopped, so no console");
+            None
+        }
+        (None, _) => None,
+    };
     if a.json {
-        println!("{}", json!({"finished": true, "seconds": seconds, "takes": takes, "named": named, "table": report}));
+        let mut v = json!({"finished": true, "seconds": seconds, "takes": takes, "named": named, "table": report});
+        if let Some(w) = &web {
+            v["web"] = json!({"url": w.url, "buyofud_pid": w.daemon, "sim_pid": w.sim, "dir": scene.dir});
+        }
+        println!("{v}");
     } else {
         println!();
         println!(
@@ -458,27 +470,41 @@ fn demo(a: &Args, scene: &mut Scene, sim_bin: &Path, daemon_bin: &Path, started:
         println!();
         println!("{}", by_hand(&a.mode));
         println!("done in {seconds:.1} s");
-    }
-    if a.web.is_some() {
-        match query {
-            Some(_) => leave_running(a, scene, sim_bin, daemon, &bvh_of(0), &tty, &run_dir)?,
-            None => progress(a.json, "--web: this buyofud has no search commands; it was stopped, so no console"),
+        if let Some(w) = &web {
+            println!();
+            println!("The browser console: {}", w.url);
+            println!(
+                "buyofud (pid {}) serves the demo's database in {}, buyofu-sim (pid {}) performs live; \
+                 stop them with: kill {} {}",
+                w.daemon,
+                scene.dir.display(),
+                w.sim,
+                w.daemon,
+                w.sim
+            );
+            println!("buyofu commands reach it with --socket-dir {}", run_dir.display());
         }
     }
     Ok(ExitCode::SUCCESS)
 }
 
+/// What `--web` left running.
+struct LeftRunning {
+    url: String,
+    daemon: u32,
+    sim: u32,
+}
+
 /// `--web`: buyofud keeps running with its console, a simulator performs the first actor's
 /// kata on its port again and again, and the files stay.
 fn leave_running(
-    a: &Args,
     scene: &mut Scene,
     sim_bin: &Path,
     daemon: usize,
     bvh: &Path,
     tty: &Path,
     run_dir: &Path,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<LeftRunning> {
     let mut sim = Command::new(sim_bin);
     sim.arg("--source").arg(bvh).args(["--still", "2", "--rate", "30", "--link"]).arg(tty);
     let s = scene.spawn("buyofu-sim (live)", sim, &scene.dir.join("buyofu-sim.log"))?;
@@ -486,28 +512,11 @@ fn leave_running(
         .context("reading the console's URL (web-url in the run directory)")?;
     let token = std::fs::read_to_string(run_dir.join(buyofu::daemon::web::TOKEN_FILE))
         .context("reading the console's token (web-token in the run directory)")?;
-    let url = format!("{}#token={}", url.trim(), token.trim());
     scene.keep = true;
-    // Taken out of the scene, so that it does not stop them; s > daemon.
+    // Taken out of the scene, so that it does not stop them (s comes after daemon).
     let sim = scene.children.remove(s).1;
     let d = scene.children.remove(daemon).1;
-    if a.json {
-        println!("{}", json!({"web": url, "buyofud_pid": d.id(), "sim_pid": sim.id(), "dir": scene.dir}));
-    } else {
-        println!();
-        println!("The browser console: {url}");
-        println!(
-            "buyofud (pid {}) serves the demo's database in {}, buyofu-sim (pid {}) performs live; \
-             stop them with: kill {} {}",
-            d.id(),
-            scene.dir.display(),
-            sim.id(),
-            d.id(),
-            sim.id()
-        );
-        println!("buyofu commands reach it with --socket-dir {}", run_dir.display());
-    }
-    Ok(())
+    Ok(LeftRunning { url: format!("{}#token={}", url.trim(), token.trim()), daemon: d.id(), sim: sim.id() })
 }
 
 /// Table 1, columns as wide as the names.
