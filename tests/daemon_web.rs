@@ -273,6 +273,26 @@ fn the_console_in_a_real_browser() {
     let shot2 = b.shot_of("#rig-canvas");
     assert!(later > first, "the frame number shown does not rise: {first} then {later}");
     assert_ne!(shot1, shot2, "two screenshots of the figure a second apart are the same");
+    // Standardized frames (the calibration of A1 applies between takes).
+    b.js(
+        "const k = document.getElementById('rig-kind'); k.value = 'standardized'; k.dispatchEvent(new Event('change'))",
+        json!([]),
+    );
+    b.wait("standardized frames", secs(10), |b| {
+        (b.js("return document.getElementById('rig-canvas').dataset.kind", json!([])) == "standardized"
+            && b.text("#rig-valid") == "15 of 15")
+            .then_some(())
+    });
+    std::fs::write(out.join("rig-standardized.png"), b.shot()).unwrap();
+    b.js(
+        "const k = document.getElementById('rig-kind'); k.value = 'raw'; k.dispatchEvent(new Event('change'))",
+        json!([]),
+    );
+
+    // The device's notices as they happen.
+    rig.sim.as_ref().unwrap().unplug(Duration::from_millis(400));
+    b.wait_text("#notices", "device lost", secs(10));
+    b.wait_text("#notices", "device reconnected", secs(10));
     std::fs::write(out.join("rig.png"), b.shot()).unwrap();
 
     // Takes: a take started in the page is one `buyofu takes` lists.
@@ -377,4 +397,24 @@ fn the_console_in_a_real_browser() {
     let errors: Vec<_> = b.console().into_iter().filter(|(level, _)| level == "SEVERE" || level == "WARNING").collect();
     assert!(errors.is_empty(), "console errors: {errors:?}");
     eprintln!("browser test: {:.1} s; screenshots in {}", t0.elapsed().as_secs_f64(), out.display());
+}
+
+#[test]
+fn the_console_binds_loopback_unless_an_address_is_named() {
+    use buyofu::daemon::config::WebConfig;
+    let addr = |l: &str| WebConfig { listen: l.into(), hosts: vec![] }.addr().map(|a| a.map(|a| a.to_string()));
+    assert_eq!(addr("").unwrap(), None, "off by default");
+    assert_eq!(addr("8790").unwrap().as_deref(), Some("127.0.0.1:8790"));
+    assert_eq!(addr("localhost:8790").unwrap().as_deref(), Some("127.0.0.1:8790"));
+    assert_eq!(addr("0.0.0.0:8790").unwrap().as_deref(), Some("0.0.0.0:8790"));
+    assert_eq!(addr("[::1]:8790").unwrap().as_deref(), Some("[::1]:8790"));
+    assert!(addr("rig1:8790").is_err() && addr("127.0.0.1").is_err());
+    assert_eq!(buyofu::daemon::config::Config::default().web.listen, "", "off in the shipped configuration");
+    let out = std::process::Command::new(daemon_util::daemon_bin())
+        .args(["--check-config", "--web", "somewhere"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("web.listen = \"somewhere\""), "{err}");
 }

@@ -137,7 +137,7 @@ class Figure {
       else if (e.key === "0") { this.reset(); this.dirty = true; }
     });
   }
-  reset() { this.yaw = -2.2; this.pitch = 0.25; this.dist = 4.0; }
+  reset() { this.yaw = -2.2; this.pitch = 0.25; this.dist = 3.2; }
   orbit(dy, dp) {
     this.yaw += dy;
     this.pitch = Math.max(-1.4, Math.min(1.4, this.pitch + dp));
@@ -365,6 +365,7 @@ function watch() {
 function onFrame(v) {
   rig.count++;
   rig.figure.set(v.sensors, v.kind);
+  rig.figure.canvas.dataset.kind = v.kind;
   $("rig-frame").textContent = String(rig.count);
   $("rig-take").textContent = v.take === null ? "between takes" : v.take + ", frame " + v.seq;
   const s = v.sensors || [];
