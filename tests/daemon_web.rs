@@ -238,10 +238,12 @@ fn the_console_in_a_real_browser() {
     };
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let t0 = Instant::now();
-    let rig = web_rig("");
+    // The browser first: calibrating from the page needs the performer's still start.
+    let b = webdriver::Browser::start(driver, browser, 1400, 1000);
+    let extra = "[web]\nlisten = \"127.0.0.1:0\"\n";
+    let rig = Rig::start(RigOptions { extra: extra.into(), still_s: 6.0, ..RigOptions::default() });
     let (url, token) = url_and_token(&rig);
     let out = screenshot_dir();
-    let b = webdriver::Browser::start(driver, browser, 1400, 1000);
     let secs = Duration::from_secs;
     // The URL `buyofu web-url` prints.
     let printed = std::process::Command::new(env!("CARGO_BIN_EXE_buyofu"))
@@ -263,37 +265,6 @@ fn the_console_in_a_real_browser() {
     b.key("2");
     b.click("#btn-calibrate");
     b.wait_text("#takes-msg", "calibrated A1", secs(15));
-
-    // Rig: the frame number rises and the figure moves.
-    b.key("1");
-    let first = b.wait("frames", secs(10), |b| Some(number(&b.text("#rig-frame"))).filter(|n| *n > 0));
-    let shot1 = b.shot_of("#rig-canvas");
-    std::thread::sleep(secs(1));
-    let later = number(&b.text("#rig-frame"));
-    let shot2 = b.shot_of("#rig-canvas");
-    assert!(later > first, "the frame number shown does not rise: {first} then {later}");
-    assert_ne!(shot1, shot2, "two screenshots of the figure a second apart are the same");
-    // Standardized frames (the calibration of A1 applies between takes).
-    b.js(
-        "const k = document.getElementById('rig-kind'); k.value = 'standardized'; k.dispatchEvent(new Event('change'))",
-        json!([]),
-    );
-    b.wait("standardized frames", secs(10), |b| {
-        (b.js("return document.getElementById('rig-canvas').dataset.kind", json!([])) == "standardized"
-            && b.text("#rig-valid") == "15 of 15")
-            .then_some(())
-    });
-    std::fs::write(out.join("rig-standardized.png"), b.shot()).unwrap();
-    b.js(
-        "const k = document.getElementById('rig-kind'); k.value = 'raw'; k.dispatchEvent(new Event('change'))",
-        json!([]),
-    );
-
-    // The device's notices as they happen.
-    rig.sim.as_ref().unwrap().unplug(Duration::from_millis(400));
-    b.wait_text("#notices", "device lost", secs(10));
-    b.wait_text("#notices", "device reconnected", secs(10));
-    std::fs::write(out.join("rig.png"), b.shot()).unwrap();
 
     // Takes: a take started in the page is one `buyofu takes` lists.
     b.key("2");
@@ -326,6 +297,37 @@ fn the_console_in_a_real_browser() {
     b.wait_text("#takes-msg", "stopped", secs(10));
     b.wait_text("#takes-body", "closed", secs(5));
     std::fs::write(out.join("takes.png"), b.shot()).unwrap();
+
+    // Rig: the frame number rises and the figure moves.
+    b.key("1");
+    let first = b.wait("frames", secs(10), |b| Some(number(&b.text("#rig-frame"))).filter(|n| *n > 0));
+    let shot1 = b.shot_of("#rig-canvas");
+    std::thread::sleep(secs(1));
+    let later = number(&b.text("#rig-frame"));
+    let shot2 = b.shot_of("#rig-canvas");
+    assert!(later > first, "the frame number shown does not rise: {first} then {later}");
+    assert_ne!(shot1, shot2, "two screenshots of the figure a second apart are the same");
+    // Standardized frames (the calibration of A1 applies between takes).
+    b.js(
+        "const k = document.getElementById('rig-kind'); k.value = 'standardized'; k.dispatchEvent(new Event('change'))",
+        json!([]),
+    );
+    b.wait("standardized frames", secs(10), |b| {
+        (b.js("return document.getElementById('rig-canvas').dataset.kind", json!([])) == "standardized"
+            && b.text("#rig-valid") == "15 of 15")
+            .then_some(())
+    });
+    std::fs::write(out.join("rig-standardized.png"), b.shot()).unwrap();
+    b.js(
+        "const k = document.getElementById('rig-kind'); k.value = 'raw'; k.dispatchEvent(new Event('change'))",
+        json!([]),
+    );
+
+    // The device's notices as they happen.
+    rig.sim.as_ref().unwrap().unplug(Duration::from_millis(400));
+    b.wait_text("#notices", "device lost", secs(10));
+    b.wait_text("#notices", "device reconnected", secs(10));
+    std::fs::write(out.join("rig.png"), b.shot()).unwrap();
 
     // Take: the timeline; clicking a motion plays its frames.
     b.key("3");

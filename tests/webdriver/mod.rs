@@ -1,8 +1,11 @@
-//! A small WebDriver client (W3C, JSON over HTTP) for Debian's `chromedriver` driving
-//! headless `chromium`: just what the console's browser tests use.
+//! A small WebDriver client (W3C, JSON over HTTP/1.1 on a plain TCP connection per
+//! command) for Debian's `chromedriver` driving headless `chromium`: just what the
+//! console's browser tests use.
 #![allow(dead_code)]
 
 use serde_json::{json, Value};
+use std::io::{Read, Write};
+use std::net::TcpStream;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -18,9 +21,69 @@ pub fn tools() -> Option<(&'static str, &'static str)> {
 /// A chromedriver process and one browser session on it.
 pub struct Browser {
     driver: Child,
-    base: String,
+    port: u16,
     session: String,
-    agent: ureq::Agent,
+}
+
+/// One request; the status and the JSON body of the answer.
+fn http(port: u16, method: &str, path: &str, body: Option<&Value>) -> std::io::Result<(u16, Value)> {
+    let mut s = TcpStream::connect(("127.0.0.1", port))?;
+    s.set_read_timeout(Some(Duration::from_secs(60)))?;
+    let body = body.map(Value::to_string).unwrap_or_default();
+    write!(
+        s,
+        "{method} {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nContent-Type: application/json; charset=utf-8\r\n\
+         Content-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        body.len()
+    )?;
+    // Read until the body is complete (chromedriver may keep the connection open).
+    let bad = |m: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, m.to_string());
+    let mut raw = Vec::new();
+    let mut buf = [0u8; 64 * 1024];
+    loop {
+        let n = s.read(&mut buf)?;
+        raw.extend_from_slice(&buf[..n]);
+        if let Some(end) = raw.windows(4).position(|w| w == b"\r\n\r\n") {
+            let head = String::from_utf8_lossy(&raw[..end]).to_ascii_lowercase();
+            let body = &raw[end + 4..];
+            let length = head
+                .lines()
+                .find_map(|l| l.strip_prefix("content-length:"))
+                .and_then(|v| v.trim().parse::<usize>().ok());
+            let done = match length {
+                Some(len) => body.len() >= len,
+                None if head.contains("transfer-encoding: chunked") => dechunk(body).is_some(),
+                None => n == 0,
+            };
+            if done || n == 0 {
+                let status = head.split(' ').nth(1).and_then(|c| c.parse().ok()).ok_or_else(|| bad("no status"))?;
+                let content = match length {
+                    Some(len) => body.get(..len).ok_or_else(|| bad("short body"))?.to_vec(),
+                    None if head.contains("transfer-encoding: chunked") => {
+                        dechunk(body).ok_or_else(|| bad("bad chunked body"))?
+                    }
+                    None => body.to_vec(),
+                };
+                return Ok((status, serde_json::from_slice(&content).unwrap_or(Value::Null)));
+            }
+        } else if n == 0 {
+            return Err(bad("the connection closed before the headers ended"));
+        }
+    }
+}
+
+fn dechunk(mut b: &[u8]) -> Option<Vec<u8>> {
+    let mut out = Vec::new();
+    loop {
+        let eol = b.windows(2).position(|w| w == b"\r\n")?;
+        let size = usize::from_str_radix(std::str::from_utf8(&b[..eol]).ok()?.split(';').next()?.trim(), 16).ok()?;
+        b = &b[eol + 2..];
+        if size == 0 {
+            return Some(out);
+        }
+        out.extend_from_slice(b.get(..size)?);
+        b = b.get(size + 2..)?;
+    }
 }
 
 impl Browser {
@@ -33,11 +96,9 @@ impl Browser {
             .stderr(Stdio::null())
             .spawn()
             .expect("chromedriver starts");
-        let agent = ureq::AgentBuilder::new().timeout(Duration::from_secs(60)).build();
-        let base = format!("http://127.0.0.1:{port}");
         let deadline = Instant::now() + Duration::from_secs(15);
-        while agent.get(&format!("{base}/status")).call().is_err() {
-            assert!(Instant::now() < deadline, "chromedriver does not answer on {base}");
+        while http(port, "GET", "/status", None).is_err() {
+            assert!(Instant::now() < deadline, "chromedriver does not answer on port {port}");
             std::thread::sleep(Duration::from_millis(50));
         }
         let caps = json!({"capabilities": {"alwaysMatch": {
@@ -49,27 +110,18 @@ impl Browser {
             },
             "goog:loggingPrefs": {"browser": "ALL"},
         }}});
-        let mut b = Browser { driver: child, base, session: String::new(), agent };
+        let mut b = Browser { driver: child, port, session: String::new() };
         let v = b.raw("POST", "/session", Some(caps));
         b.session = v["sessionId"].as_str().expect("a session id").to_string();
         b
     }
 
     fn raw(&self, method: &str, path: &str, body: Option<Value>) -> Value {
-        let url = format!("{}{path}", self.base);
-        let r = match body {
-            Some(b) => self.agent.request(method, &url).send_json(b),
-            None => self.agent.request(method, &url).call(),
-        };
-        let v: Value = match r {
-            Ok(resp) => resp.into_json().expect("WebDriver JSON"),
-            Err(ureq::Error::Status(code, resp)) => {
-                let body = resp.into_string().unwrap_or_default();
-                panic!("WebDriver {method} {path}: HTTP {code}: {body}");
-            }
+        match http(self.port, method, path, body.as_ref()) {
+            Ok((200, v)) => v["value"].clone(),
+            Ok((code, v)) => panic!("WebDriver {method} {path}: HTTP {code}: {v}"),
             Err(e) => panic!("WebDriver {method} {path}: {e}"),
-        };
-        v["value"].clone()
+        }
     }
 
     fn cmd(&self, method: &str, path: &str, body: Option<Value>) -> Value {
@@ -166,8 +218,7 @@ impl Browser {
 impl Drop for Browser {
     fn drop(&mut self) {
         if !self.session.is_empty() {
-            let url = format!("{}/session/{}", self.base, self.session);
-            let _ = self.agent.delete(&url).call();
+            let _ = http(self.port, "DELETE", &format!("/session/{}", self.session), None);
         }
         let _ = self.driver.kill();
         let _ = self.driver.wait();
