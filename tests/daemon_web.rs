@@ -395,6 +395,12 @@ fn the_console_in_a_real_browser() {
     b.key("2");
     b.click("#btn-start");
     b.wait_text("#takes-msg", "unauthorized", secs(10));
+    // The token entered once in the page grants control.
+    b.fill("#token-input", &token);
+    b.click("#token-form button");
+    b.wait_text("#conn", "connected · control", secs(10));
+    b.click("#btn-stop");
+    b.wait_text("#takes-msg", "no_open_take", secs(10));
 
     let errors: Vec<_> = b.console().into_iter().filter(|(level, _)| level == "SEVERE" || level == "WARNING").collect();
     assert!(errors.is_empty(), "console errors: {errors:?}");
