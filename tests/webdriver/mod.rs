@@ -96,6 +96,8 @@ impl Browser {
             .stderr(Stdio::null())
             .spawn()
             .expect("chromedriver starts");
+        // Owned at once, so that chromedriver is stopped however start-up fails.
+        let mut b = Browser { driver: child, port, session: String::new() };
         let deadline = Instant::now() + Duration::from_secs(15);
         while http(port, "GET", "/status", None).is_err() {
             assert!(Instant::now() < deadline, "chromedriver does not answer on port {port}");
@@ -110,7 +112,6 @@ impl Browser {
             },
             "goog:loggingPrefs": {"browser": "ALL"},
         }}});
-        let mut b = Browser { driver: child, port, session: String::new() };
         let v = b.raw("POST", "/session", Some(caps));
         b.session = v["sessionId"].as_str().expect("a session id").to_string();
         b
