@@ -94,6 +94,7 @@ fn a_continuous_take_searched_live_scores_as_offline() {
         seed: 1,
         noise: Noise::NONE,
         link: Some(rig.tty.clone()),
+        ..SimConfig::default()
     };
     let dev = Box::new(FlockDevice::new(FlockDeviceConfig { sensors: 15, erc: Some(1), rate_hz: 30.0 }));
     rig.sim = Some(sim::spawn(cfg, dev, Feed::Motion(Box::new(replay))).expect("simulator starts"));

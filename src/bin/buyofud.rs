@@ -37,6 +37,10 @@ struct Args {
     /// group, as when running unprivileged from a checkout).
     #[arg(long, value_name = "GROUP")]
     control_group: Option<String>,
+    /// Serve the browser console on ADDR (overrides web.listen): IP:PORT, localhost:PORT or
+    /// a port (loopback).
+    #[arg(long, value_name = "ADDR")]
+    web: Option<String>,
     /// Validate the configuration (with the overrides), print it, and exit.
     #[arg(long)]
     check_config: bool,
@@ -81,6 +85,9 @@ fn main() -> ExitCode {
     }
     if let Some(g) = args.control_group {
         config.daemon.control_group = g;
+    }
+    if let Some(w) = args.web {
+        config.web.listen = w;
     }
     let origin = origin.map_or_else(|| "the defaults (no configuration file)".to_string(), |p| p.display().to_string());
     if args.check_config {

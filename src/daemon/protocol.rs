@@ -86,6 +86,8 @@ pub enum Code {
     BeyondHistory,
     /// No request came for `daemon.idle_ms`; the connection is closed.
     Idle,
+    /// A control command on the web console's WebSocket without the daemon's web token.
+    Unauthorized,
 }
 
 impl Code {
@@ -116,11 +118,12 @@ impl Code {
             Code::TooManyPending => "too_many_pending",
             Code::BeyondHistory => "beyond_history",
             Code::Idle => "idle",
+            Code::Unauthorized => "unauthorized",
         }
     }
 
     /// Every code (for the documentation test).
-    pub const ALL: [Code; 25] = [
+    pub const ALL: [Code; 26] = [
         Code::LineTooLong,
         Code::BadJson,
         Code::NotObject,
@@ -146,6 +149,7 @@ impl Code {
         Code::TooManyPending,
         Code::BeyondHistory,
         Code::Idle,
+        Code::Unauthorized,
     ];
 }
 

@@ -73,17 +73,7 @@ pub async fn serve(
     mut shutdown: watch::Receiver<bool>,
 ) {
     let clients = Arc::new(AtomicUsize::new(0));
-    let d = &ctx.config.daemon;
-    let group = match socket {
-        Socket::Control => &d.control_group,
-        Socket::Query => &d.socket_group,
-    };
-    // run() refused to start on a group that does not exist; should it have vanished since,
-    // no group is let in.
-    let gate = Arc::new(Gate::new(group).unwrap_or_else(|e| {
-        tracing::error!("{} socket: {e}: only the daemon's user and root are let in", socket.name());
-        Gate { gid: u32::MAX, group: group.clone() }
-    }));
+    let gate = gate_of(&ctx, socket);
     loop {
         tokio::select! {
             r = listener.accept() => match r {
@@ -107,6 +97,37 @@ pub async fn serve(
             _ = shutdown.changed() => break,
         }
     }
+}
+
+/// Who may use `socket`: its configured group (and the daemon's user and root).
+fn gate_of(ctx: &Ctx, socket: Socket) -> Arc<Gate> {
+    let d = &ctx.config.daemon;
+    let group = match socket {
+        Socket::Control => &d.control_group,
+        Socket::Query => &d.socket_group,
+    };
+    // run() refused to start on a group that does not exist; should it have vanished since,
+    // no group is let in.
+    Arc::new(Gate::new(group).unwrap_or_else(|e| {
+        tracing::error!("{} socket: {e}: only the daemon's user and root are let in", socket.name());
+        Gate { gid: u32::MAX, group: group.clone() }
+    }))
+}
+
+/// Serves one connection that came another way than a listener: the web console bridges
+/// each WebSocket onto one end of a socket pair ([`super::web`]), so that it is served by
+/// this very loop (its peer is the daemon itself, which the gate lets in). `clients` counts
+/// the connections of its kind against `max_clients`.
+pub fn spawn_connection(
+    stream: UnixStream,
+    socket: Socket,
+    ctx: Arc<Ctx>,
+    tables: Arc<Tables>,
+    shutdown: watch::Receiver<bool>,
+    clients: Arc<AtomicUsize>,
+) {
+    let gate = gate_of(&ctx, socket);
+    tokio::spawn(Conn { ctx, tables, socket, shutdown, clients, gate }.run(stream));
 }
 
 /// The writing half, every write under the stuck deadline.
