@@ -27,7 +27,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// Still frames before the performance: time to calibrate and start the take.
-const STILL_FRAMES: usize = 150;
+const STILL_FRAMES: usize = 210;
 
 /// The daemon's key: `buyofu eval`'s default (n = 8, m = 9, hand and forearm, both feet).
 const KEY: &str = "n = 8\nm = 9\n\n[pipeline.sites]\nhead = [\"head\"]\n\
