@@ -12,14 +12,15 @@ fn subset(session: u32, data: &Path, per_name: usize, out: &Path) -> PathBuf {
     common::shorinryu_subset(session, data, out, |_, before| before < per_name)
 }
 
-#[test]
-fn continuous_takes_are_searched_by_name_and_scored_by_iou() {
-    let Some(data) = common::shared_data() else { return };
+/// `buyofu eval --continuous --json ARGS…` with sessions 1 and 2 (`per_name` clips a name)
+/// the teachers and session 3 the database: the JSON and the standard error.
+fn eval(data: &Path, per_name: usize, args: &[&str]) -> (serde_json::Value, String) {
     let dir = tempfile::tempdir().unwrap();
-    let (t1, t2, db) =
-        (subset(1, &data, 3, dir.path()), subset(2, &data, 3, dir.path()), subset(3, &data, 3, dir.path()));
+    let [t1, t2, db] = [1, 2, 3].map(|s| subset(s, data, per_name, dir.path()));
     let out = Command::new(env!("CARGO_BIN_EXE_buyofu"))
-        .args(["eval", "--continuous", "--json", "--teacher"])
+        .args(["eval", "--continuous", "--json"])
+        .args(args)
+        .arg("--teacher")
         .arg(&t1)
         .arg("--teacher")
         .arg(&t2)
@@ -27,9 +28,15 @@ fn continuous_takes_are_searched_by_name_and_scored_by_iou() {
         .arg(&db)
         .output()
         .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(out.status.success(), "{stderr}");
-    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    (serde_json::from_slice(&out.stdout).unwrap(), stderr)
+}
+
+#[test]
+fn continuous_takes_are_searched_by_name_and_scored_by_iou() {
+    let Some(data) = common::shared_data() else { return };
+    let (r, _) = eval(&data, 3, &[]);
     let rows = r["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 12, "{r}");
     let total = |k: &str| rows.iter().map(|x| x[k].as_u64().unwrap()).sum::<u64>();
@@ -48,23 +55,9 @@ fn continuous_takes_are_searched_by_name_and_scored_by_iou() {
 #[test]
 fn continuous_choose_picks_the_key_on_the_teachers() {
     let Some(data) = common::shared_data() else { return };
-    let dir = tempfile::tempdir().unwrap();
-    let (t1, t2, db) =
-        (subset(1, &data, 2, dir.path()), subset(2, &data, 2, dir.path()), subset(3, &data, 2, dir.path()));
-    let out = Command::new(env!("CARGO_BIN_EXE_buyofu"))
-        .args(["eval", "--continuous", "--choose", "--json", "--grid-n", "5,8", "--grid-m", "9,12"])
-        .args(["--grid-legs", "right_foot,left_foot", "--grid-arms", "hand,forearm", "--teacher"])
-        .arg(&t1)
-        .arg("--teacher")
-        .arg(&t2)
-        .arg("--database")
-        .arg(&db)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
+    let grid = ["--choose", "--grid-n", "5,8", "--grid-m", "9,12", "--grid-legs", "right_foot,left_foot"];
+    let (r, stderr) = eval(&data, 2, &[&grid[..], &["--grid-arms", "hand,forearm"]].concat());
     assert!(stderr.contains("setting 4 of 4"), "progress per setting: {stderr}");
-    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let sweep = r["sweep"].as_array().unwrap();
     assert_eq!(sweep.len(), 4, "{r}");
     let best = sweep.iter().map(|c| c["score"].as_f64().unwrap()).fold(f64::MIN, f64::max);
