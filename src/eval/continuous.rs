@@ -300,7 +300,7 @@ impl Setting<'_> {
     fn searcher(&self, teachers: &[PathBuf]) -> Result<Searched, ContinuousError> {
         let (keyer, cfg, model) = (self.keyer, self.cfg, self.model);
         let search = self.w.apply(RangeSearch::new(exemplars(teachers, keyer, cfg, model)?, keyer));
-        if search.exemplars.is_empty() {
+        if search.exemplars().is_empty() {
             return Err(ContinuousError::Setup("the teacher files give no motion to compare with".into()));
         }
         Ok(Searched { search, takes: Vec::new(), frames: 0, cuts: 0 })

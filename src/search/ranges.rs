@@ -125,7 +125,9 @@ impl BodyKeyer {
 /// The range search's settings and teachers.
 #[derive(Clone, Debug)]
 pub struct RangeSearch {
-    pub exemplars: Vec<Exemplar>,
+    exemplars: Vec<Exemplar>,
+    /// The exemplars' indices, shortest first.
+    by_len: Vec<usize>,
     angles: Vec<bool>,
     m: u8,
     /// A window spans at most this many cut intervals.
@@ -136,32 +138,63 @@ pub struct RangeSearch {
 
 impl RangeSearch {
     pub fn new(exemplars: Vec<Exemplar>, keyer: &BodyKeyer) -> RangeSearch {
-        RangeSearch { exemplars, angles: keyer.angles(), m: keyer.params.m, max_cuts: 4, length_ratio: 1.6 }
+        let mut by_len: Vec<usize> = (0..exemplars.len()).collect();
+        by_len.sort_by_key(|&i| (exemplars[i].frames.max(1), i));
+        RangeSearch { exemplars, by_len, angles: keyer.angles(), m: keyer.params.m, max_cuts: 4, length_ratio: 1.6 }
     }
 
-    /// Mean level difference of two body keys.
-    fn distance(&self, a: &[u8], b: &[u8]) -> f32 {
-        let sum: u32 = a
-            .iter()
-            .zip(b)
-            .zip(&self.angles)
-            .map(|((&x, &y), &angle)| level_distance(x, y, angle, self.m) as u32)
-            .sum();
-        sum as f32 / a.len().max(1) as f32
+    /// The teachers, in the order given.
+    pub fn exemplars(&self) -> &[Exemplar] {
+        &self.exemplars
     }
 
-    /// The nearest name for a window key of `frames` frames, and its distance.
-    fn nearest(&self, key: &[u8], frames: u64) -> Option<(usize, f32)> {
-        let r = self.length_ratio;
-        self.exemplars
-            .iter()
-            .enumerate()
-            .filter(|(_, e)| {
-                let q = frames as f32 / e.frames.max(1) as f32;
-                e.levels.len() == key.len() && q <= r && q >= 1.0 / r
-            })
-            .map(|(i, e)| (i, self.distance(key, &e.levels)))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
+    /// Whether a teacher of `teacher` frames is compared with a window of `window` frames.
+    fn fits(&self, window: u64, teacher: u64) -> bool {
+        let q = window as f32 / teacher.max(1) as f32;
+        q <= self.length_ratio && q >= 1.0 / self.length_ratio
+    }
+
+    /// The teacher nearest to a window key of `frames` frames (the first of equals, in
+    /// teacher order) and its distance: what a scan of every teacher of a fitting length
+    /// gives, found faster. Only the teachers of the length band are visited (sorted by
+    /// length), and a teacher's sum of level differences stops as soon as it passes the
+    /// best so far (every term is ≥ 0, so it can no longer win).
+    pub fn nearest(&self, key: &[u8], frames: u64) -> Option<(usize, f32)> {
+        let len = |i: &usize| self.exemplars[*i].frames.max(1);
+        // Shorter teachers first: the window is too long for a prefix, too short for a suffix.
+        let lo = self.by_len.partition_point(|i| !self.fits(frames, len(i)) && frames > len(i));
+        let hi = lo + self.by_len[lo..].partition_point(|i| self.fits(frames, len(i)));
+        let mut best: Option<(u32, usize)> = None;
+        for &i in &self.by_len[lo..hi] {
+            let e = &self.exemplars[i];
+            if e.levels.len() != key.len() {
+                continue;
+            }
+            let bound = best.map_or(u32::MAX, |b| b.0);
+            if let Some(sum) = self.sum_within(key, &e.levels, bound) {
+                if best.is_none_or(|b| (sum, i) < b) {
+                    best = Some((sum, i));
+                }
+            }
+        }
+        best.map(|(sum, i)| (i, sum as f32 / key.len().max(1) as f32))
+    }
+
+    /// The sum of level differences of two keys, or None once it exceeds `bound`.
+    fn sum_within(&self, a: &[u8], b: &[u8], bound: u32) -> Option<u32> {
+        let mut sum = 0u32;
+        for ((x, y), angle) in a.chunks(32).zip(b.chunks(32)).zip(self.angles.chunks(32)) {
+            sum += x
+                .iter()
+                .zip(y)
+                .zip(angle)
+                .map(|((&x, &y), &angle)| level_distance(x, y, angle, self.m) as u32)
+                .sum::<u32>();
+            if sum > bound {
+                return None;
+            }
+        }
+        Some(sum)
     }
 
     /// Every window between the cut points `cuts` (sorted; the take's first and last frame
@@ -366,6 +399,42 @@ mod tests {
         assert_eq!(names(Some(0.1)), Vec::<String>::new());
         // A window just over the reject distance loses to the gap over the same frames.
         assert_eq!(names(Some(0.4)), ["A"]);
+    }
+
+    proptest::proptest! {
+        /// The nearest teacher is the scan's: every teacher of a fitting length compared
+        /// whole, the first of equals.
+        #[test]
+        fn nearest_is_the_scans(
+            teachers in proptest::collection::vec((proptest::collection::vec(0u8..5, 60), 1u64..80), 0..40),
+            key in proptest::collection::vec(0u8..5, 60),
+            frames in 1u64..120,
+        ) {
+            let keyer = BodyKeyer {
+                params: KeyParams::new(2, 5).unwrap(),
+                sites: PartSites::default(),
+                ranges: Ranges::default(),
+            };
+            let ex: Vec<Exemplar> =
+                teachers.into_iter().map(|(levels, frames)| Exemplar { name: String::new(), levels, frames }).collect();
+            let s = RangeSearch::new(ex, &keyer);
+            let scan = s
+                .exemplars
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| s.fits(frames, e.frames))
+                .map(|(i, e)| {
+                    let sum: u32 = key
+                        .iter()
+                        .zip(&e.levels)
+                        .zip(&s.angles)
+                        .map(|((&x, &y), &a)| level_distance(x, y, a, 5) as u32)
+                        .sum();
+                    (i, sum as f32 / key.len() as f32)
+                })
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            proptest::prop_assert_eq!(s.nearest(&key, frames), scan);
+        }
     }
 
     /// Keys as plain numbers: a window's key is the level pattern of the names it covers.

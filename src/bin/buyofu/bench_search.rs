@@ -25,9 +25,12 @@
 //! a single difference fails the run.
 
 use buyofu::key::KeyParams;
+use buyofu::key::Ranges;
 use buyofu::part::Part;
 use buyofu::pattern::Pattern;
+use buyofu::pipeline::PartSites;
 use buyofu::search::distance::level_distance;
+use buyofu::search::ranges::{BodyKeyer, Exemplar, RangeSearch};
 use buyofu::search::{Hit, Index, Mode, Scan};
 use buyofu::store::{BoundarySource, MotionId, MotionRecord, TakeId};
 use rand::rngs::SmallRng;
@@ -45,6 +48,8 @@ const SCAN_QUERIES: usize = 300;
 const LIKE_QUERIES: usize = 300;
 /// SQLite `GLOB` (within:1) queries.
 const GLOB_QUERIES: usize = 60;
+/// Range-search windows, each against every teacher range by the search and by a scan.
+const RANGE_QUERIES: usize = 200;
 const CLIPS_PER_TAKE: usize = 100;
 const PARAMS: KeyParams = KeyParams { n: 5, m: 5 };
 
@@ -356,6 +361,12 @@ pub fn run(motions: usize, json: bool) -> anyhow::Result<ExitCode> {
     let (glob50, glob99) = percentiles(glob_t);
     say(format!("sqlite GLOB  {} queries: p50 {glob50:>8.1} µs  p99 {glob99:>8.1} µs", GLOB_QUERIES.min(qs.len())));
 
+    let ranges = ranges_bench(&mut rng, &data, &names, &mut bad);
+    say(format!(
+        "ranges: {} teacher ranges; nearest teacher of {} windows: p50 {:.1} µs p99 {:.1} µs; scan p50 {:.1} µs",
+        ranges.teachers, RANGE_QUERIES, ranges.p50, ranges.p99, ranges.scan_p50
+    ));
+
     // Every query's own modes agree: exact ⊆ within:1.
     for (qi, q) in qs.iter().enumerate() {
         let within: std::collections::HashSet<u64> = results[1][qi].iter().map(|h| h.id.0).collect();
@@ -384,6 +395,11 @@ pub fn run(motions: usize, json: bool) -> anyhow::Result<ExitCode> {
                 "sqlite_like_p50_us": round1(like50), "sqlite_glob_p50_us": round1(glob50),
                 "scan_p50_us": round1(scan_lat[0]),
                 "ratio_vs_sqlite": round1(ratio_sqlite), "ratio_vs_scan": round1(ratio_scan),
+                "ranges_teachers": ranges.teachers,
+                "ranges_window_p50_us": round1(ranges.p50), "ranges_window_p99_us": round1(ranges.p99),
+                "ranges_scan_p50_us": round1(ranges.scan_p50),
+                "ranges_ratio_vs_scan": round1(ranges.scan_p50 / ranges.p50),
+                "ranges_minute_s": round1(ranges.p50 * WINDOWS_PER_MINUTE / 1e6),
             })
         );
     } else {
@@ -407,6 +423,16 @@ pub fn run(motions: usize, json: bool) -> anyhow::Result<ExitCode> {
             "  exact vs SQLite LIKE (p50 {like50:.0} µs): {ratio_sqlite:.0}×;  vs linear scan (p50 {escan:.0} µs): {ratio_scan:.0}×"
         );
         println!(
+            "  ranges: nearest of {} teacher ranges to a window {:>9.1} / {:>9.1} µs   (scan p50 {:.0} µs: {:.1}×); \
+             a minute of take ({WINDOWS_PER_MINUTE} windows) {:.1} s",
+            ranges.teachers,
+            ranges.p50,
+            ranges.p99,
+            ranges.scan_p50,
+            ranges.scan_p50 / ranges.p50,
+            ranges.p50 * WINDOWS_PER_MINUTE / 1e6
+        );
+        println!(
             "  targets: exact p99 ≤ 2 ms {}, ≥ 50× SQLite LIKE {}; all {} scan and SQLite answers equal the index's; {:.0} s in all",
             if exact99 <= 2000.0 { "met" } else { "MISSED" },
             if ratio_sqlite >= 50.0 { "met" } else { "MISSED" },
@@ -415,6 +441,80 @@ pub fn run(motions: usize, json: bool) -> anyhow::Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Windows of the range search in a minute of take at 30 fps: a cut point every 5 frames
+/// (the grid), windows of up to 12 intervals.
+const WINDOWS_PER_MINUTE: f64 = 1800.0 / 5.0 * 12.0;
+
+/// The range search's figures: teacher ranges, per-window latency of the nearest teacher
+/// (p50, p99 µs) and a scan's p50.
+struct RangesFigures {
+    teachers: usize,
+    p50: f64,
+    p99: f64,
+    scan_p50: f64,
+}
+
+/// The range search's inner step at this size: every generated clip a teacher range (its
+/// five parts' keys as one body key, its length), windows keyed like a name's motion
+/// performed whole, of random lengths; the nearest teacher by [`RangeSearch::nearest`]
+/// against a scan of every teacher, the answers compared.
+fn ranges_bench(rng: &mut SmallRng, data: &Data, names: &[Name], bad: &mut Mismatches) -> RangesFigures {
+    let keyer = BodyKeyer { params: PARAMS, sites: PartSites::default(), ranges: Ranges::default() };
+    let teachers: Vec<Exemplar> = (0..data.ids.len() / 5)
+        .map(|c| {
+            let (_, start, end) = data.takes[5 * c];
+            let levels = (0..5).flat_map(|p| data.key(5 * c + p).iter().copied()).collect();
+            Exemplar { name: String::new(), levels, frames: end - start }
+        })
+        .collect();
+    let search = RangeSearch::new(teachers, &keyer);
+    let angles = keyer.angles();
+    let l = PARAMS.per_site();
+    let windows: Vec<(Vec<u8>, u64)> = (0..RANGE_QUERIES)
+        .map(|_| {
+            let name = &names[rng.gen_range(0..names.len())];
+            let key = (0..5 * l).map(|e| {
+                let (proto, variable) = &name.parts[e / l];
+                perturb(rng, proto[e % l], variable[e % l], e % l)
+            });
+            (key.collect(), rng.gen_range(20..90))
+        })
+        .collect();
+    let scan = |key: &[u8], frames: u64| {
+        let ex = search.exemplars();
+        ex.iter()
+            .enumerate()
+            .filter(|(_, e)| {
+                let q = frames as f32 / e.frames.max(1) as f32;
+                q <= search.length_ratio && q >= 1.0 / search.length_ratio
+            })
+            .map(|(i, e)| {
+                let sum: u32 = key
+                    .iter()
+                    .zip(&e.levels)
+                    .zip(&angles)
+                    .map(|((&x, &y), &a)| level_distance(x, y, a, PARAMS.m) as u32)
+                    .sum();
+                (i, sum as f32 / key.len() as f32)
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    };
+    let (mut fast, mut slow) = (Vec::new(), Vec::new());
+    for (key, frames) in &windows {
+        let (a, t) = timed(|| search.nearest(key, *frames));
+        fast.push(t);
+        let (b, t) = timed(|| scan(key, *frames));
+        slow.push(t);
+        if a != b {
+            bad.count += 1;
+            bad.first.get_or_insert_with(|| format!("ranges: nearest {a:?}, scan {b:?}"));
+        }
+    }
+    let (p50, p99) = percentiles(fast);
+    let (scan_p50, _) = percentiles(slow);
+    RangesFigures { teachers: search.exemplars().len(), p50, p99, scan_p50 }
 }
 
 fn round1(x: f64) -> f64 {
