@@ -11,11 +11,11 @@
 mod common;
 mod daemon_util;
 
+use buyofu::daemon::config::Config;
 use buyofu::eval::continuous::{self, JoinedTake, Truth, Windows};
 use buyofu::frame::{Frame, Pose};
-use buyofu::pipeline::PipelineConfig;
 use buyofu::search::ranges::RangeHit;
-use buyofu::site::{Site, SiteMap};
+use buyofu::site::SiteMap;
 use buyofu::standardize::{Calibration, StandardModel};
 use buyofu::store::{Store, TakeId};
 use buyofu_sim::flock::{FlockDevice, FlockDeviceConfig};
@@ -151,10 +151,8 @@ fn a_continuous_take_searched_live_scores_as_offline() {
     let stored: Vec<Frame> = store.frames_from(TakeId(take), 0).map(|r| r.unwrap().1).collect();
     assert_eq!(stored.len() as u64, frames);
     let recorded = JoinedTake { frames: stored, calibration: rec.calibration.unwrap(), truth: truth.clone() };
-    let mut pcfg = PipelineConfig { n: 8, m: 9, ..PipelineConfig::default() };
-    pcfg.sites.right_arm = vec![Site::RightHand, Site::RightForearm];
-    pcfg.sites.left_arm = vec![Site::LeftHand, Site::LeftForearm];
-    pcfg.sites.legs = vec![Site::RightFoot, Site::LeftFoot];
+    // The daemon's own configuration (its database took the same n and m at import).
+    let pcfg = Config::load(&rig.config).unwrap().pipeline();
     let model = StandardModel::default();
     let offline =
         continuous::evaluate_takes(&teachers, &[recorded], &pcfg, &model, 0.5, None, Windows::default()).unwrap();

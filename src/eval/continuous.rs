@@ -154,17 +154,6 @@ impl JoinedTake {
     }
 }
 
-/// A database label file's rows joined into one take ([`JoinedTake::of_labels`]):
-/// standardized frames and the truth.
-pub fn join(
-    path: &Path,
-    cfg: &PipelineConfig,
-    model: &StandardModel,
-) -> Result<(Standardized, Vec<Truth>), ContinuousError> {
-    let take = JoinedTake::of_labels(path)?;
-    Ok((take.standardized(cfg, model), take.truth))
-}
-
 /// The cut points of a take: every part's detected boundaries together, and every `grid`
 /// frames (0: none) where the detector may have missed one ([`ranges::cut_points`]). Each
 /// part's detector watches the part's key sites, as the daemon's pipeline does, so that a

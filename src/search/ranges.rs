@@ -180,6 +180,25 @@ impl RangeSearch {
         best.map(|(sum, i)| (i, sum as f32 / key.len().max(1) as f32))
     }
 
+    /// What [`RangeSearch::nearest`] finds, the slow way: every teacher of a fitting length
+    /// compared whole, the first of equals (the reference of its tests and of `bench search`).
+    pub fn scan_nearest(&self, key: &[u8], frames: u64) -> Option<(usize, f32)> {
+        self.exemplars
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.levels.len() == key.len() && self.fits(frames, e.frames))
+            .map(|(i, e)| {
+                let sum: u32 = key
+                    .iter()
+                    .zip(&e.levels)
+                    .zip(&self.angles)
+                    .map(|((&x, &y), &a)| level_distance(x, y, a, self.m) as u32)
+                    .sum();
+                (i, sum as f32 / key.len().max(1) as f32)
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    }
+
     /// The sum of level differences of two keys, or None once it exceeds `bound`.
     fn sum_within(&self, a: &[u8], b: &[u8], bound: u32) -> Option<u32> {
         let mut sum = 0u32;
@@ -418,22 +437,7 @@ mod tests {
             let ex: Vec<Exemplar> =
                 teachers.into_iter().map(|(levels, frames)| Exemplar { name: String::new(), levels, frames }).collect();
             let s = RangeSearch::new(ex, &keyer);
-            let scan = s
-                .exemplars
-                .iter()
-                .enumerate()
-                .filter(|(_, e)| s.fits(frames, e.frames))
-                .map(|(i, e)| {
-                    let sum: u32 = key
-                        .iter()
-                        .zip(&e.levels)
-                        .zip(&s.angles)
-                        .map(|((&x, &y), &a)| level_distance(x, y, a, 5) as u32)
-                        .sum();
-                    (i, sum as f32 / key.len() as f32)
-                })
-                .min_by(|a, b| a.1.total_cmp(&b.1));
-            proptest::prop_assert_eq!(s.nearest(&key, frames), scan);
+            proptest::prop_assert_eq!(s.nearest(&key, frames), s.scan_nearest(&key, frames));
         }
     }
 

@@ -459,7 +459,7 @@ struct RangesFigures {
 /// The range search's inner step at this size: every generated clip a teacher range (its
 /// five parts' keys as one body key, its length), windows keyed like a name's motion
 /// performed whole, of random lengths; the nearest teacher by [`RangeSearch::nearest`]
-/// against a scan of every teacher, the answers compared.
+/// against [`RangeSearch::scan_nearest`], the answers compared.
 fn ranges_bench(rng: &mut SmallRng, data: &Data, names: &[Name], bad: &mut Mismatches) -> RangesFigures {
     let keyer = BodyKeyer { params: PARAMS, sites: PartSites::default(), ranges: Ranges::default() };
     let teachers: Vec<Exemplar> = (0..data.ids.len() / 5)
@@ -470,7 +470,6 @@ fn ranges_bench(rng: &mut SmallRng, data: &Data, names: &[Name], bad: &mut Misma
         })
         .collect();
     let search = RangeSearch::new(teachers, &keyer);
-    let angles = keyer.angles();
     let l = PARAMS.per_site();
     let windows: Vec<(Vec<u8>, u64)> = (0..RANGE_QUERIES)
         .map(|_| {
@@ -482,30 +481,11 @@ fn ranges_bench(rng: &mut SmallRng, data: &Data, names: &[Name], bad: &mut Misma
             (key.collect(), rng.gen_range(20..90))
         })
         .collect();
-    let scan = |key: &[u8], frames: u64| {
-        let ex = search.exemplars();
-        ex.iter()
-            .enumerate()
-            .filter(|(_, e)| {
-                let q = frames as f32 / e.frames.max(1) as f32;
-                q <= search.length_ratio && q >= 1.0 / search.length_ratio
-            })
-            .map(|(i, e)| {
-                let sum: u32 = key
-                    .iter()
-                    .zip(&e.levels)
-                    .zip(&angles)
-                    .map(|((&x, &y), &a)| level_distance(x, y, a, PARAMS.m) as u32)
-                    .sum();
-                (i, sum as f32 / key.len() as f32)
-            })
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-    };
     let (mut fast, mut slow) = (Vec::new(), Vec::new());
     for (key, frames) in &windows {
         let (a, t) = timed(|| search.nearest(key, *frames));
         fast.push(t);
-        let (b, t) = timed(|| scan(key, *frames));
+        let (b, t) = timed(|| search.scan_nearest(key, *frames));
         slow.push(t);
         if a != b {
             bad.count += 1;

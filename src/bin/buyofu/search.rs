@@ -39,9 +39,8 @@ pub fn run_export(
     kind: buyofu::export::FrameKind,
     config: Option<&Path>,
 ) -> anyhow::Result<ExitCode> {
-    let (cfg, model) = crate::offline::settings(config)?;
+    let settings = crate::offline::settings(config)?;
     let store = crate::offline::open_store(db)?;
-    let settings = (cfg, model);
     let v = search(&store, &q, &settings)?;
     crate::show::emit(&v, q.json, crate::show::search);
     let (cfg, model) = settings;
