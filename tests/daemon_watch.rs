@@ -4,25 +4,10 @@
 
 mod daemon_util;
 
-use daemon_util::{assert_shape, calibrate, doc_examples, example, Client, Rig, RigOptions};
+use daemon_util::{assert_shape, calibrate, doc_examples, example, small_receive_buffer, Client, Rig, RigOptions};
 use serde_json::json;
-use std::os::fd::AsRawFd;
 use std::os::unix::net::UnixStream;
 use std::time::{Duration, Instant};
-
-fn small_receive_buffer(s: &UnixStream) {
-    let v: libc::c_int = 4096;
-    // SAFETY: setsockopt on our own socket with a c_int.
-    unsafe {
-        libc::setsockopt(
-            s.as_raw_fd(),
-            libc::SOL_SOCKET,
-            libc::SO_RCVBUF,
-            &v as *const _ as *const libc::c_void,
-            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
-        );
-    }
-}
 
 #[test]
 fn stuck_and_slow_watchers_do_not_slow_capture() {

@@ -184,19 +184,8 @@ fn the_websocket_speaks_the_sockets_protocol_and_refuses_what_it_must() {
 
 /// A WebSocket that watches every frame with a tiny receive buffer, and is then never read.
 fn stuck_watcher(url: &str) -> Ws {
-    use std::os::fd::AsRawFd;
     let s = std::net::TcpStream::connect(host_of(url)).unwrap();
-    let v: libc::c_int = 4096;
-    // SAFETY: setsockopt on our own socket with a c_int.
-    unsafe {
-        libc::setsockopt(
-            s.as_raw_fd(),
-            libc::SOL_SOCKET,
-            libc::SO_RCVBUF,
-            &v as *const _ as *const libc::c_void,
-            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
-        );
-    }
+    daemon_util::small_receive_buffer(&s);
     s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
     let req = format!("ws://{}/ws", host_of(url)).into_client_request().unwrap();
     let (ws, _) = tungstenite::client(req, tungstenite::stream::MaybeTlsStream::Plain(s)).expect("handshake");

@@ -403,6 +403,22 @@ impl Client {
     }
 }
 
+/// A 4 KiB receive buffer on a client's socket, so that a client that stops reading fills
+/// it (and the daemon's send buffer) quickly.
+pub fn small_receive_buffer(s: &impl std::os::fd::AsRawFd) {
+    let v: libc::c_int = 4096;
+    // SAFETY: setsockopt on our own socket with a c_int.
+    unsafe {
+        libc::setsockopt(
+            s.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_RCVBUF,
+            &v as *const _ as *const libc::c_void,
+            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        );
+    }
+}
+
 /// Calibrates `actor` (the performer must be standing still, as at the start of a pass).
 pub fn calibrate(c: &mut Client, actor: &str) -> Value {
     let r = c.request(json!({"cmd": "calibrate", "actor": actor}));
