@@ -24,12 +24,28 @@ for k in 0 1 2 3 4; do
     base="$out/fold$k-database.tsv"
     : >"$teach"
     : >"$base.all"
+    # The twelve teacher styles in four groups of three (style order), for choices made on
+    # the teachers alone (each group searched with the other three as teachers).
+    groups=()
+    g=0
+    for s in "${styles[@]}"; do
+        [[ "$db_styles" == *" $s "* ]] && continue
+        groups+=("$out/fold$k-teacher-g$((g / 3)).tsv")
+        [ $((g % 3)) -eq 0 ] && : >"$out/fold$k-teacher-g$((g / 3)).tsv"
+        g=$((g + 1))
+    done
     for f in "$data"/data/*.bvh; do
         IFS=_ read -r _ content style _ <<<"$(basename "$f" .bvh)"
         if [[ "$db_styles" == *" $style "* ]]; then
             printf '%s\t%s\n' "$f" "$content" >>"$base.all"
         else
             printf '%s\t%s\n' "$f" "$content" >>"$teach"
+            i=0
+            for s in "${styles[@]}"; do
+                [[ "$db_styles" == *" $s "* ]] && continue
+                [ "$s" == "$style" ] && printf '%s\t%s\n' "$f" "$content" >>"$out/fold$k-teacher-g$((i / 3)).tsv"
+                i=$((i + 1))
+            done
         fi
     done
     taught=" $(cut -f2 "$teach" | sort -u | tr '\n' ' ') "
@@ -39,4 +55,10 @@ for k in 0 1 2 3 4; do
     rm "$base.all"
     echo "== fold $k: database styles${db_styles}($(wc -l <"$base") clips), teachers $(wc -l <"$teach") clips"
     "$bin" eval --teacher "$teach" --database "$base" --mode knn,nearest --part body | grep -E '^(mode|knn|nearest|recall|precision)|recall' || true
+    # The range search's comparison on the clips, the travel weight chosen on the teacher
+    # groups alone (buyofu::eval::clips).
+    teach_args=()
+    for t in $(printf '%s\n' "${groups[@]}" | sort -u); do teach_args+=(--teacher "$t"); done
+    "$bin" eval --clips --choose --travel teachers "${teach_args[@]}" --database "$base" 2>/dev/null |
+        grep -E "^(chosen|recall)" | sed 's/^/clips: /' || true
 done

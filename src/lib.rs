@@ -20,7 +20,8 @@
 //! - [`standardize`]: method step 2, waist-relative and heading frames scaled to the standard model.
 //! - [`part`]: the five parts and their representative sites (method step 3).
 //! - [`segment`]: method step 4, the online boundary detector and its evaluation.
-//! - [`key`]: method step 5, keys of `6n` letters per site.
+//! - [`key`]: method step 5, keys of `6n` letters per site; [`travel`]: beside them, where
+//!   the body goes (the keys are body-relative).
 //! - [`pipeline`]: raw frames → standardized → boundaries → keyed basic motions.
 //! - [`ingest`]: one take into the store, raw first: the one engine of live capture and import.
 //! - [`store`]: the sled database: takes, raw frame blocks, basic motions, names, dictionary.
@@ -62,3 +63,4 @@ pub mod segment;
 pub mod standardize;
 pub mod store;
 pub mod time;
+pub mod travel;

@@ -48,6 +48,10 @@ pub struct PipelineConfig {
     pub detector: DetectorConfig,
     /// Position ranges per part and axis; `None`: from the standard model's reach.
     pub ranges: Option<Ranges>,
+    /// How much the body's travel ([`crate::travel`]) weighs beside the keys when the range
+    /// search compares a window with a teacher: mean level difference added per m/s (and
+    /// per radian of turn); 0, the default, compares the keys alone.
+    pub travel: f32,
 }
 
 /// Representative sites of each part.
@@ -98,6 +102,7 @@ impl Default for PipelineConfig {
             sites: PartSites::default(),
             detector: DetectorConfig::default(),
             ranges: None,
+            travel: 0.0,
         }
     }
 }
@@ -110,6 +115,8 @@ pub enum PipelineError {
     NoSites(Part),
     #[error("fps = {0}: must be positive")]
     Fps(f32),
+    #[error("travel = {0}: a weight, finite and ≥ 0 (0: the keys alone)")]
+    Travel(f32),
 }
 
 impl PipelineConfig {
@@ -131,6 +138,9 @@ impl PipelineConfig {
             if self.sites.of(p).is_empty() {
                 return Err(PipelineError::NoSites(p));
             }
+        }
+        if !(self.travel.is_finite() && self.travel >= 0.0) {
+            return Err(PipelineError::Travel(self.travel));
         }
         Ok(())
     }

@@ -121,6 +121,11 @@ impl Standardized {
         self.frames.get(seq.wrapping_sub(self.first) as usize).map(|f| *f.get(site)).unwrap_or_default()
     }
 
+    /// The root sample (the body's place and heading) at take seq `seq` (invalid outside).
+    pub fn root(&self, seq: u64) -> StdSample {
+        self.frames.get(seq.wrapping_sub(self.first) as usize).map(|f| f.root).unwrap_or_default()
+    }
+
     /// The key of `part` over the basic motion `[from, to)` (keyed over `[from, to − 1]`).
     pub fn key(
         &self,

@@ -191,10 +191,16 @@ pub struct StdSample {
     pub valid: bool,
 }
 
-/// A standardized frame: one sample per site (indexed by `Site as usize`).
+/// A standardized frame: one sample per site (indexed by `Site as usize`), and the root.
 #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
 pub struct StdFrame {
     pub samples: [StdSample; 15],
+    /// The body's place in the take's world: the floor point below the waist sensor (world
+    /// up frame, scaled like the legs, so that a step of the standard model is a step) and
+    /// the waist's heading (a turn about +Z). Every site above is relative to the body, so
+    /// without this a walk forward and a walk backward are one motion; [`crate::travel`]
+    /// compares it between the frames of a motion.
+    pub root: StdSample,
 }
 
 impl StdFrame {
@@ -259,6 +265,7 @@ impl Standardizer {
     /// every sample of `out` is invalid.
     pub fn standardize(&mut self, f: &Frame, out: &mut StdFrame) {
         out.samples = [StdSample::default(); 15];
+        out.root = StdSample::default();
         let Some(waist) = self.raw(f, Site::Waist) else { return };
         let front = waist.rot * self.cal.front_local;
         if Vec3::new(front.x, front.y, 0.0).length() > 1e-3 {
@@ -303,6 +310,12 @@ impl Standardizer {
         // Legs in the heading frame about the floor point below the waist.
         let heading_inv = heading.inverse();
         let origin = Vec3::new(waist.pos.x, waist.pos.y, self.cal.floor_z);
+        let height = waist.pos.z - self.cal.floor_z;
+        out.root = StdSample {
+            pos: Vec3::new(waist.pos.x, waist.pos.y, height) * self.scales.legs,
+            rot: heading,
+            valid: true,
+        };
         for s in LEG_SITES {
             if let Some(p) = self.raw(f, s) {
                 out.samples[s as usize] = StdSample {
@@ -395,6 +408,29 @@ mod tests {
         // A raised arm moves the hand forward.
         let b = standardized(1.2, Vec3::ZERO, 0.7, 1.2, UpperFrame::Heading);
         assert!(b.get(Site::RightHand).pos.x > a.get(Site::RightHand).pos.x + 0.2);
+    }
+
+    #[test]
+    fn the_root_is_where_the_body_stands_and_faces_scaled_like_the_legs() {
+        let sites = SiteMap::default();
+        let model = StandardModel::default();
+        let cal = Calibration::from_frames(&[figure(1.2, Vec3::ZERO, 0.0, 0.0)], &sites).unwrap();
+        let mut s = Standardizer::new(&model, cal, &sites, UpperFrame::Heading);
+        let mut out = StdFrame::default();
+        // Tracker frame: 1 m forward (+X) and 0.5 m right (+Y), turned 90° (yaw about +Z down).
+        s.standardize(&figure(1.2, Vec3::new(1.0, 0.5, 0.0), 0.7, 0.0), &mut out);
+        let k = model.waist_height / cal.waist_height;
+        assert!(out.root.valid);
+        // World-up frame: +Y is left, so 0.5 m right is y = −0.5; the height is the waist's.
+        let want = Vec3::new(1.0, -0.5, cal.waist_height) * k;
+        assert!((out.root.pos - want).length() < 1e-4, "{:?} vs {want:?}", out.root.pos);
+        let f = out.root.rot * Vec3::X;
+        assert!((f.y.atan2(f.x) + 0.7).abs() < 1e-4, "a turn to the right is a negative heading");
+        // Without a waist, no root.
+        let mut f = figure(1.2, Vec3::ZERO, 0.0, 0.0);
+        f.samples_mut()[2].valid = false;
+        s.standardize(&f, &mut out);
+        assert!(!out.root.valid);
     }
 
     #[test]

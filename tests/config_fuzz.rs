@@ -34,6 +34,7 @@ const SETTINGS: &[(&str, &str, bool)] = &[
     ("pipeline", "history_s", true),
     ("pipeline", "n", false),
     ("pipeline", "m", false),
+    ("pipeline", "travel", true),
     ("pipeline.detector", "speed_baseline_s", true),
     ("pipeline.detector", "smoothing_s", true),
     ("pipeline.detector", "swing_speed", true),
@@ -160,6 +161,8 @@ fn timeouts_and_history_are_bounded() {
         ("capture", "calibration_timeout_s", "1e300", "calibration_timeout_s"),
         ("pipeline", "history_s", "-1.0", "history_s"),
         ("pipeline", "history_s", "1e9", "history_s"),
+        ("pipeline", "travel", "-1.0", "travel"),
+        ("pipeline", "travel", "inf", "travel"),
     ] {
         let cfg = Config::parse(&with(&shipped(), section, key, value), "f.toml").expect("parses");
         let e = cfg.validate().expect_err(value).to_string();

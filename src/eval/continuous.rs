@@ -81,7 +81,7 @@ pub struct Truth {
     pub end: u64,
 }
 
-fn read_rows(path: &Path) -> Result<Vec<LabelRow>, ContinuousError> {
+pub(super) fn read_rows(path: &Path) -> Result<Vec<LabelRow>, ContinuousError> {
     let rows = labels::read(path)?;
     let whole: Vec<LabelRow> = rows.into_iter().filter(|r| r.part.is_none()).collect();
     if whole.is_empty() {
@@ -91,7 +91,7 @@ fn read_rows(path: &Path) -> Result<Vec<LabelRow>, ContinuousError> {
 }
 
 /// One row's recording at [`FPS`], cut to its range.
-fn row_frames(r: &LabelRow) -> Result<recording::Recording, ContinuousError> {
+pub(super) fn row_frames(r: &LabelRow) -> Result<recording::Recording, ContinuousError> {
     let mut rec = recording::load(&r.file, r.skeleton.as_deref(), r.fps, FPS)?;
     if let Some((a, b)) = r.range {
         let (a, b) = (rec.frame_of(a) as usize, (rec.frame_of(b) as usize).min(rec.frames.len()));
@@ -114,8 +114,8 @@ pub fn exemplars(
             let n = rec.frames.len() as u64;
             let std =
                 Standardized::of_frames(&rec.frames, rec.calibration, &SiteMap::default(), cfg.upper_frame, model);
-            if let Some(levels) = keyer.key(&std, 0, n) {
-                out.push(Exemplar { name: Name::canonical(&r.name), levels, frames: n });
+            if let Some(key) = keyer.key(&std, 0, n) {
+                out.push(Exemplar::new(Name::canonical(&r.name), key, n));
             }
         }
     }
@@ -361,11 +361,13 @@ pub enum Reject {
 }
 
 /// The body keyer of a configuration.
-fn keyer_of(cfg: &PipelineConfig, model: &StandardModel) -> Result<BodyKeyer, ContinuousError> {
+pub(super) fn keyer_of(cfg: &PipelineConfig, model: &StandardModel) -> Result<BodyKeyer, ContinuousError> {
     Ok(BodyKeyer {
         params: cfg.key_params().map_err(|e| ContinuousError::Setup(e.to_string()))?,
         sites: cfg.sites.clone(),
         ranges: cfg.ranges_or_default(model),
+        travel: cfg.travel,
+        fps: cfg.fps,
     })
 }
 
@@ -408,8 +410,9 @@ pub fn choose(
 /// A key setting as text: `n=8 m=9 legs=right_foot,left_foot right_arm=… left_arm=…`.
 pub fn key_text(cfg: &PipelineConfig) -> String {
     let sites = |s: &[crate::site::Site]| s.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",");
+    let travel = if cfg.travel > 0.0 { format!(" travel={}", cfg.travel) } else { String::new() };
     format!(
-        "n={} m={} legs={} right_arm={} left_arm={}",
+        "n={} m={} legs={} right_arm={} left_arm={}{travel}",
         cfg.n,
         cfg.m,
         sites(&cfg.sites.legs),

@@ -24,6 +24,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;
 
 pub mod choose;
+pub mod clips;
 pub mod continuous;
 
 /// A mode as `buyofu eval` reads it: [`Mode`]'s text, and `ranked` alone for `ranked` with K =

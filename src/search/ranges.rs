@@ -24,6 +24,7 @@ use crate::search::distance::level_distance;
 use crate::search::Teachers;
 use crate::standardize::{StandardModel, UpperFrame};
 use crate::store::{MotionId, Store, TakeId, TakeRecord};
+use crate::travel::Travel;
 
 /// Boundaries of different parts this close (frames) are one cut point.
 pub const CLUSTER_TOL: u64 = 3;
@@ -70,12 +71,27 @@ pub fn cut_points(mut boundaries: Vec<u64>, len: u64, grid: u64) -> Vec<u64> {
     cuts
 }
 
-/// A teacher motion: its name, its body key (parts in [`Part::ALL`] order) and length.
+/// A teacher motion: its name, its body key (parts in [`Part::ALL`] order), its travel
+/// when travel is weighed, and its length.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Exemplar {
     pub name: String,
     pub levels: Vec<u8>,
+    pub travel: Option<Travel>,
     pub frames: u64,
+}
+
+impl Exemplar {
+    pub fn new(name: String, key: BodyKey, frames: u64) -> Exemplar {
+        Exemplar { name, levels: key.levels, travel: key.travel, frames }
+    }
+}
+
+/// What a window or a teacher is compared by: the body key, and its travel when weighed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyKey {
+    pub levels: Vec<u8>,
+    pub travel: Option<Travel>,
 }
 
 /// One range found.
@@ -89,24 +105,40 @@ pub struct RangeHit {
     pub spans: usize,
 }
 
-/// How body keys are made: the key settings and each part's sites.
+/// How body keys are made: the key settings, each part's sites, and how much travel weighs.
 #[derive(Clone, Debug)]
 pub struct BodyKeyer {
     pub params: KeyParams,
     pub sites: PartSites,
     pub ranges: Ranges,
+    /// What one unit of [`Travel::distance`] (1 m/s, 1 radian) adds to the mean level
+    /// difference of the keys; 0: the keys alone (the paper's comparison), no travel computed.
+    pub travel: f32,
+    /// Frames per second of the standardized frames (travel is in metres per second).
+    pub fps: f32,
 }
 
 impl BodyKeyer {
+    /// Keys alone, no travel, at 30 fps.
+    pub fn new(params: KeyParams, sites: PartSites, ranges: Ranges) -> BodyKeyer {
+        BodyKeyer { params, sites, ranges, travel: 0.0, fps: 30.0 }
+    }
+
     /// The body key of frames `[a, b)`: every part's key over the same frames, concatenated
-    /// in [`Part::ALL`] order. None when a part cannot be keyed there.
-    pub fn key(&self, frames: &Standardized, a: u64, b: u64) -> Option<Vec<u8>> {
-        let mut out = Vec::new();
+    /// in [`Part::ALL`] order, and the travel over them when it weighs. None when a part
+    /// cannot be keyed there.
+    pub fn key(&self, frames: &Standardized, a: u64, b: u64) -> Option<BodyKey> {
+        let mut levels = Vec::new();
         for p in Part::ALL {
             let (k, _) = frames.key(a, b, p, self.sites.of(p), &self.ranges, self.params).ok()?;
-            out.extend_from_slice(k.levels());
+            levels.extend_from_slice(k.levels());
         }
-        Some(out)
+        let travel = if self.travel > 0.0 {
+            Some(Travel::of(|i| frames.root(i), a, b.saturating_sub(1), self.params.n, self.fps)?)
+        } else {
+            None
+        };
+        Some(BodyKey { levels, travel })
     }
 
     /// For each element of a body key, whether it is an angle (compared along the circle).
@@ -130,6 +162,7 @@ pub struct RangeSearch {
     by_len: Vec<usize>,
     angles: Vec<bool>,
     m: u8,
+    travel: f32,
     /// A window spans at most this many cut intervals.
     pub max_cuts: usize,
     /// A teacher is compared with windows from `1/r` to `r` times its length.
@@ -140,7 +173,15 @@ impl RangeSearch {
     pub fn new(exemplars: Vec<Exemplar>, keyer: &BodyKeyer) -> RangeSearch {
         let mut by_len: Vec<usize> = (0..exemplars.len()).collect();
         by_len.sort_by_key(|&i| (exemplars[i].frames.max(1), i));
-        RangeSearch { exemplars, by_len, angles: keyer.angles(), m: keyer.params.m, max_cuts: 4, length_ratio: 1.6 }
+        RangeSearch {
+            exemplars,
+            by_len,
+            angles: keyer.angles(),
+            m: keyer.params.m,
+            travel: keyer.travel,
+            max_cuts: 4,
+            length_ratio: 1.6,
+        }
     }
 
     /// The teachers, in the order given.
@@ -154,47 +195,69 @@ impl RangeSearch {
         q <= self.length_ratio && q >= 1.0 / self.length_ratio
     }
 
+    /// What travel adds to the distance of `key` to teacher `e`.
+    fn travel_term(&self, key: &BodyKey, e: &Exemplar) -> f32 {
+        match (&key.travel, &e.travel) {
+            (Some(a), Some(b)) if self.travel > 0.0 => self.travel * a.distance(b).unwrap_or(0.0),
+            _ => 0.0,
+        }
+    }
+
+    /// The distance of a key whose level differences sum to `sum` to a teacher, travel `t`.
+    fn total(sum: u32, len: usize, t: f32) -> f32 {
+        sum as f32 / len.max(1) as f32 + t
+    }
+
     /// The teacher nearest to a window key of `frames` frames (the first of equals, in
     /// teacher order) and its distance: what a scan of every teacher of a fitting length
     /// gives, found faster. Only the teachers of the length band are visited (sorted by
     /// length), and a teacher's sum of level differences stops as soon as it passes the
     /// best so far (every term is ≥ 0, so it can no longer win).
-    pub fn nearest(&self, key: &[u8], frames: u64) -> Option<(usize, f32)> {
+    pub fn nearest(&self, key: &BodyKey, frames: u64) -> Option<(usize, f32)> {
         let len = |i: &usize| self.exemplars[*i].frames.max(1);
+        let n = key.levels.len();
         // Shorter teachers first: the window is too long for a prefix, too short for a suffix.
         let lo = self.by_len.partition_point(|i| !self.fits(frames, len(i)) && frames > len(i));
         let hi = lo + self.by_len[lo..].partition_point(|i| self.fits(frames, len(i)));
-        let mut best: Option<(u32, usize)> = None;
+        let mut best: Option<(f32, usize)> = None;
         for &i in &self.by_len[lo..hi] {
             let e = &self.exemplars[i];
-            if e.levels.len() != key.len() {
+            if e.levels.len() != n {
                 continue;
             }
-            let bound = best.map_or(u32::MAX, |b| b.0);
-            if let Some(sum) = self.sum_within(key, &e.levels, bound) {
-                if best.is_none_or(|b| (sum, i) < b) {
-                    best = Some((sum, i));
+            let t = self.travel_term(key, e);
+            // A sum above this bound cannot win (one level of margin for rounding).
+            let bound = match best {
+                None => u32::MAX,
+                Some((d, _)) if d < t => continue,
+                Some((d, _)) => ((d - t) as f64 * n as f64).ceil() as u32 + 1,
+            };
+            if let Some(sum) = self.sum_within(&key.levels, &e.levels, bound) {
+                let d = Self::total(sum, n, t);
+                if best.is_none_or(|b| d.total_cmp(&b.0).then(i.cmp(&b.1)).is_lt()) {
+                    best = Some((d, i));
                 }
             }
         }
-        best.map(|(sum, i)| (i, sum as f32 / key.len().max(1) as f32))
+        best.map(|(d, i)| (i, d))
     }
 
     /// What [`RangeSearch::nearest`] finds, the slow way: every teacher of a fitting length
     /// compared whole, the first of equals (the reference of its tests and of `bench search`).
-    pub fn scan_nearest(&self, key: &[u8], frames: u64) -> Option<(usize, f32)> {
+    pub fn scan_nearest(&self, key: &BodyKey, frames: u64) -> Option<(usize, f32)> {
         self.exemplars
             .iter()
             .enumerate()
-            .filter(|(_, e)| e.levels.len() == key.len() && self.fits(frames, e.frames))
+            .filter(|(_, e)| e.levels.len() == key.levels.len() && self.fits(frames, e.frames))
             .map(|(i, e)| {
                 let sum: u32 = key
+                    .levels
                     .iter()
                     .zip(&e.levels)
                     .zip(&self.angles)
                     .map(|((&x, &y), &a)| level_distance(x, y, a, self.m) as u32)
                     .sum();
-                (i, sum as f32 / key.len().max(1) as f32)
+                (i, Self::total(sum, key.levels.len(), self.travel_term(key, e)))
             })
             .min_by(|a, b| a.1.total_cmp(&b.1))
     }
@@ -219,7 +282,7 @@ impl RangeSearch {
     /// Every window between the cut points `cuts` (sorted; the take's first and last frame
     /// included) of at most [`RangeSearch::max_cuts`] intervals, keyed by `key(a, b)`, with
     /// its nearest name: the candidates [`RangeSearch::tile`] chooses from.
-    pub fn windows(&self, cuts: &[u64], key: impl Fn(u64, u64) -> Option<Vec<u8>>) -> Vec<RangeHit> {
+    pub fn windows(&self, cuts: &[u64], key: impl Fn(u64, u64) -> Option<BodyKey>) -> Vec<RangeHit> {
         let mut windows = Vec::new();
         for i in 0..cuts.len() {
             for j in i + 1..cuts.len().min(i + 1 + self.max_cuts) {
@@ -292,7 +355,7 @@ impl RangeSearch {
     pub fn search(
         &self,
         cuts: &[u64],
-        key: impl Fn(u64, u64) -> Option<Vec<u8>>,
+        key: impl Fn(u64, u64) -> Option<BodyKey>,
         reject: Option<f32>,
     ) -> Vec<RangeHit> {
         self.tile(cuts, &self.windows(cuts, key), reject)
@@ -324,8 +387,8 @@ pub fn store_exemplars(store: &Store, teachers: &Teachers, k: StoredKeyer<'_>) -
             Err(RangeError::Store(e)) => return Err(e.into()),
             Err(_) => continue,
         };
-        if let Some(levels) = k.keyer.key(&std, a, b) {
-            out.push(Exemplar { name: name.to_string(), levels, frames: b - a });
+        if let Some(key) = k.keyer.key(&std, a, b) {
+            out.push(Exemplar::new(name.to_string(), key, b - a));
         }
     }
     Ok(out)
@@ -372,6 +435,7 @@ pub fn search_take(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::standardize::StdSample;
 
     #[test]
     fn cut_points_join_boundaries_and_the_grid() {
@@ -389,8 +453,7 @@ mod tests {
     }
 
     fn search_of_m(m: u8) -> RangeSearch {
-        let keyer =
-            BodyKeyer { params: KeyParams::new(2, m).unwrap(), sites: PartSites::default(), ranges: Ranges::default() };
+        let keyer = BodyKeyer::new(KeyParams::new(2, m).unwrap(), PartSites::default(), Ranges::default());
         RangeSearch::new(Vec::new(), &keyer)
     }
 
@@ -420,34 +483,71 @@ mod tests {
         assert_eq!(names(Some(0.4)), ["A"]);
     }
 
+    /// A travel of `n = 3` from six values (two intervals: forward, left, heading change).
+    fn travel(v: &[f32]) -> crate::travel::Travel {
+        let f = |i: usize| StdSample {
+            pos: glam::Vec3::new(v[i], v[i + 2], 0.0),
+            rot: glam::Quat::from_rotation_z(v[i + 4]),
+            valid: true,
+        };
+        let at = [StdSample { pos: glam::Vec3::ZERO, rot: glam::Quat::IDENTITY, valid: true }, f(0), f(1)];
+        crate::travel::Travel::of(|i| at[(i / 10) as usize], 0, 20, 3, 30.0).unwrap()
+    }
+
     proptest::proptest! {
         /// The nearest teacher is the scan's: every teacher of a fitting length compared
-        /// whole, the first of equals.
+        /// whole, the first of equals; with travel weighed too.
         #[test]
         fn nearest_is_the_scans(
-            teachers in proptest::collection::vec((proptest::collection::vec(0u8..5, 60), 1u64..80), 0..40),
+            teachers in proptest::collection::vec(
+                (proptest::collection::vec(0u8..5, 60), 1u64..80, proptest::collection::vec(-2.0f32..2.0, 6)),
+                0..40,
+            ),
             key in proptest::collection::vec(0u8..5, 60),
+            moved in proptest::collection::vec(-2.0f32..2.0, 6),
             frames in 1u64..120,
+            weight in proptest::prop_oneof![proptest::strategy::Just(0.0f32), 0.0f32..3.0],
         ) {
-            let keyer = BodyKeyer {
-                params: KeyParams::new(2, 5).unwrap(),
-                sites: PartSites::default(),
-                ranges: Ranges::default(),
-            };
-            let ex: Vec<Exemplar> =
-                teachers.into_iter().map(|(levels, frames)| Exemplar { name: String::new(), levels, frames }).collect();
+            let mut keyer = BodyKeyer::new(KeyParams::new(2, 5).unwrap(), PartSites::default(), Ranges::default());
+            keyer.travel = weight;
+            let ex: Vec<Exemplar> = teachers
+                .into_iter()
+                .map(|(levels, frames, t)| Exemplar { name: String::new(), levels, travel: Some(travel(&t)), frames })
+                .collect();
             let s = RangeSearch::new(ex, &keyer);
+            let key = BodyKey { levels: key, travel: Some(travel(&moved)) };
             proptest::prop_assert_eq!(s.nearest(&key, frames), s.scan_nearest(&key, frames));
         }
+    }
+
+    #[test]
+    fn travel_tells_apart_what_the_keys_cannot() {
+        // Equal keys: a walk forward and a walk backward look alike body-relative.
+        let mut keyer = BodyKeyer::new(KeyParams::new(2, 5).unwrap(), PartSites::default(), Ranges::default());
+        let len = keyer.angles().len();
+        let ex = |name: &str, v: f32| Exemplar {
+            name: name.into(),
+            levels: vec![1; len],
+            travel: Some(travel(&[v, v, 0.0, 0.0, 0.0, 0.0])),
+            frames: 30,
+        };
+        let back = BodyKey { levels: vec![1; len], travel: Some(travel(&[-0.5, -1.0, 0.0, 0.0, 0.0, 0.0])) };
+        let s = RangeSearch::new(vec![ex("forward", 1.0), ex("backward", -1.0)], &keyer);
+        assert_eq!(s.nearest(&back, 30), Some((0, 0.0)), "keys alone: a tie, the first teacher");
+        keyer.travel = 1.0;
+        let s = RangeSearch::new(vec![ex("forward", 1.0), ex("backward", -1.0)], &keyer);
+        let (i, d) = s.nearest(&back, 30).unwrap();
+        assert_eq!(s.exemplars()[i].name, "backward");
+        assert!(d > 0.0 && d < 1.0, "{d}");
     }
 
     /// Keys as plain numbers: a window's key is the level pattern of the names it covers.
     #[test]
     fn windows_compete_and_the_best_tile_the_take() {
-        let keyer =
-            BodyKeyer { params: KeyParams::new(2, 5).unwrap(), sites: PartSites::default(), ranges: Ranges::default() };
+        let keyer = BodyKeyer::new(KeyParams::new(2, 5).unwrap(), PartSites::default(), Ranges::default());
         let len = keyer.angles().len();
-        let ex = |name: &str, level: u8| Exemplar { name: name.into(), levels: vec![level; len], frames: 30 };
+        let ex =
+            |name: &str, level: u8| Exemplar { name: name.into(), levels: vec![level; len], travel: None, frames: 30 };
         let s = RangeSearch::new(vec![ex("A", 0), ex("B", 2)], &keyer);
         // The take: A over 0..30 cut in two (0, 14, 30), then B over 30..60.
         let cuts = [0, 14, 30, 60];
@@ -460,7 +560,7 @@ mod tests {
                 1
             };
             // A window inside A's first half looks like A but is too short for it.
-            Some(vec![level; len]).filter(|_| b - a > 0)
+            Some(BodyKey { levels: vec![level; len], travel: None }).filter(|_| b - a > 0)
         };
         let hits = s.search(&cuts, key, None);
         let got: Vec<(u64, u64, &str)> = hits.iter().map(|h| (h.start, h.end, h.name.as_str())).collect();

@@ -30,7 +30,7 @@ use buyofu::part::Part;
 use buyofu::pattern::Pattern;
 use buyofu::pipeline::PartSites;
 use buyofu::search::distance::level_distance;
-use buyofu::search::ranges::{BodyKeyer, Exemplar, RangeSearch};
+use buyofu::search::ranges::{BodyKey, BodyKeyer, Exemplar, RangeSearch};
 use buyofu::search::{Hit, Index, Mode, Scan};
 use buyofu::store::{BoundarySource, MotionId, MotionRecord, TakeId};
 use rand::rngs::SmallRng;
@@ -461,24 +461,24 @@ struct RangesFigures {
 /// performed whole, of random lengths; the nearest teacher by [`RangeSearch::nearest`]
 /// against [`RangeSearch::scan_nearest`], the answers compared.
 fn ranges_bench(rng: &mut SmallRng, data: &Data, names: &[Name], bad: &mut Mismatches) -> RangesFigures {
-    let keyer = BodyKeyer { params: PARAMS, sites: PartSites::default(), ranges: Ranges::default() };
+    let keyer = BodyKeyer::new(PARAMS, PartSites::default(), Ranges::default());
     let teachers: Vec<Exemplar> = (0..data.ids.len() / 5)
         .map(|c| {
             let (_, start, end) = data.takes[5 * c];
             let levels = (0..5).flat_map(|p| data.key(5 * c + p).iter().copied()).collect();
-            Exemplar { name: String::new(), levels, frames: end - start }
+            Exemplar { name: String::new(), levels, travel: None, frames: end - start }
         })
         .collect();
     let search = RangeSearch::new(teachers, &keyer);
     let l = PARAMS.per_site();
-    let windows: Vec<(Vec<u8>, u64)> = (0..RANGE_QUERIES)
+    let windows: Vec<(BodyKey, u64)> = (0..RANGE_QUERIES)
         .map(|_| {
             let name = &names[rng.gen_range(0..names.len())];
             let key = (0..5 * l).map(|e| {
                 let (proto, variable) = &name.parts[e / l];
                 perturb(rng, proto[e % l], variable[e % l], e % l)
             });
-            (key.collect(), rng.gen_range(20..90))
+            (BodyKey { levels: key.collect(), travel: None }, rng.gen_range(20..90))
         })
         .collect();
     let (mut fast, mut slow) = (Vec::new(), Vec::new());

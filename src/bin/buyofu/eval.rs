@@ -10,7 +10,7 @@
 
 use buyofu::dictionary::DEFAULT_THRESHOLD;
 use buyofu::eval::choose::{self, Choice, Grid};
-use buyofu::eval::{self, continuous, Confusion, Report, Target};
+use buyofu::eval::{self, clips, continuous, Confusion, Report, Target};
 use buyofu::pipeline::PipelineConfig;
 use buyofu::search::Mode;
 use buyofu::site::Site;
@@ -105,6 +105,42 @@ pub struct Args {
     /// --continuous: the most cut intervals one window spans.
     #[arg(long, default_value_t = continuous::Windows::default().max_cuts, requires = "continuous")]
     window_cuts: usize,
+    /// Pre-cut clips through the range search (buyofu::eval::clips): each database clip keyed
+    /// whole and named after its nearest teacher clip, whatever its length.
+    /// With --choose: n, m, legs, arms (and with --travel teachers the travel weight) chosen
+    /// on the teacher files alone, each teacher file searched with the others.
+    #[arg(long, conflicts_with_all = ["continuous", "confusion"])]
+    clips: bool,
+    /// --clips, --continuous: how much the body's travel weighs beside the keys (mean level
+    /// difference per m/s and per radian of turn; 0: the keys alone), or `teachers`: chosen
+    /// among --grid-travel on the teacher files alone (--clips: each teacher file searched
+    /// with the others; --continuous --choose: one more dimension of the key grid).
+    #[arg(long, default_value = "0")]
+    travel: String,
+    /// --travel teachers: the weights tried, comma-separated.
+    #[arg(long, default_value = clips::DEFAULT_TRAVEL_GRID)]
+    grid_travel: String,
+}
+
+/// `--travel`: a weight, or None for `teachers`.
+fn travel_of(a: &Args) -> anyhow::Result<Option<f32>> {
+    match a.travel.as_str() {
+        "teachers" => Ok(None),
+        x => match x.parse::<f32>() {
+            Ok(w) if w.is_finite() && w >= 0.0 => Ok(Some(w)),
+            _ => anyhow::bail!("--travel {x}: a weight of 0 or more, or `teachers`"),
+        },
+    }
+}
+
+fn travel_grid(a: &Args) -> anyhow::Result<Vec<f32>> {
+    a.grid_travel
+        .split(',')
+        .map(|x| match x.trim().parse::<f32>() {
+            Ok(w) if w.is_finite() && w >= 0.0 => Ok(w),
+            _ => anyhow::bail!("--grid-travel {}: weights of 0 or more, comma-separated", a.grid_travel),
+        })
+        .collect()
 }
 
 /// `ranked` alone retrieves, for each name, as many motions as it appears (R).
@@ -118,9 +154,16 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         "waist" => buyofu::standardize::UpperFrame::Waist,
         other => anyhow::bail!("--upper-frame {other}: heading or waist"),
     };
-    let mut cfg = PipelineConfig { upper_frame, ..PipelineConfig::default() };
+    let travel = travel_of(&a)?;
+    let mut cfg = PipelineConfig { upper_frame, travel: travel.unwrap_or(0.0), ..PipelineConfig::default() };
+    if travel.is_none() && !(a.clips || (a.continuous && a.choose)) {
+        anyhow::bail!("--travel teachers needs --clips or --continuous --choose");
+    }
     if a.choose && a.continuous {
         return run_continuous_choose(&a, cfg);
+    }
+    if a.choose && a.clips {
+        return run_clips(&a, cfg, true);
     }
     if a.choose {
         return run_choose(a, cfg);
@@ -132,6 +175,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     cfg.sites.left_arm = a.left_arm.clone();
     if a.continuous {
         return run_continuous(&a, &cfg);
+    }
+    if a.clips {
+        return run_clips(&a, cfg, false);
     }
     let prepared = eval::prepare(&a.teacher, &a.database, &cfg, a.threshold)?;
     for &mode in &a.mode {
@@ -163,7 +209,15 @@ fn run_continuous_choose(a: &Args, base: PipelineConfig) -> anyhow::Result<ExitC
     }
     let grid_m = a.grid_m.as_deref().unwrap_or(continuous::DEFAULT_GRID_M);
     let grid = Grid::parse(&a.grid_n, grid_m, &a.grid_legs, &a.grid_arms, &a.grid_mode)?;
-    let candidates: Vec<PipelineConfig> = grid.keys().iter().map(|k| k.apply(&base)).collect();
+    let travels = if travel_of(a)?.is_none() { travel_grid(a)? } else { vec![base.travel] };
+    let candidates: Vec<PipelineConfig> = grid
+        .keys()
+        .iter()
+        .flat_map(|k| {
+            let c = k.apply(&base);
+            travels.iter().map(move |&t| PipelineConfig { travel: t, ..c.clone() })
+        })
+        .collect();
     let total = candidates.len();
     eprintln!("choosing on the {} teacher files only: {total} key settings", a.teacher.len());
     let model = buyofu::standardize::StandardModel::default();
@@ -181,6 +235,53 @@ fn run_continuous_choose(a: &Args, base: PipelineConfig) -> anyhow::Result<ExitC
         return Ok(ExitCode::SUCCESS);
     }
     println!("chosen on the teachers: {} (score {:.4})", sweep[best].key, sweep[best].score);
+    print_continuous(&report);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--clips`: pre-cut clips named by their nearest teacher clip. With `--choose` (the key
+/// grid) or `--travel teachers` (the travel grid), the setting is chosen first on the teacher
+/// files alone; with `--json` then one object `{"chosen":…,"sweep":[…],"report":{…}}`.
+fn run_clips(a: &Args, base: PipelineConfig, keys: bool) -> anyhow::Result<ExitCode> {
+    let model = buyofu::standardize::StandardModel::default();
+    let travels = if travel_of(a)?.is_none() { travel_grid(a)? } else { vec![base.travel] };
+    let configs: Vec<PipelineConfig> = if keys {
+        let grid_m = a.grid_m.as_deref().unwrap_or(choose::DEFAULT_M);
+        Grid::parse(&a.grid_n, grid_m, &a.grid_legs, &a.grid_arms, &a.grid_mode)?
+            .keys()
+            .iter()
+            .map(|k| k.apply(&base))
+            .collect()
+    } else {
+        vec![base]
+    };
+    let candidates: Vec<PipelineConfig> =
+        configs.iter().flat_map(|c| travels.iter().map(move |&t| PipelineConfig { travel: t, ..c.clone() })).collect();
+    let (best, sweep) = if candidates.len() > 1 {
+        let total = candidates.len();
+        eprintln!("choosing on the {} teacher files only: {total} settings", a.teacher.len());
+        let mut done = 0;
+        let (best, sweep) = clips::choose(&a.teacher, &candidates, &model, |c| {
+            done += 1;
+            eprintln!("setting {done} of {total}: {} score {:.4}", c.key, c.score);
+        })?;
+        (best, Some(sweep))
+    } else {
+        (0, None)
+    };
+    let report = clips::evaluate(&a.teacher, &a.database, &candidates[best], &model, |path, n| {
+        eprintln!("searched {}: {n} clips", path.display());
+    })?;
+    if a.json {
+        match &sweep {
+            Some(s) => println!("{}", serde_json::json!({ "chosen": s[best], "sweep": s, "report": report })),
+            None => println!("{}", serde_json::to_string(&report)?),
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    if let Some(s) = &sweep {
+        println!("chosen on the teachers: {} (score {:.4})", s[best].key, s[best].score);
+    }
     print_continuous(&report);
     Ok(ExitCode::SUCCESS)
 }

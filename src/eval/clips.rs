@@ -1,0 +1,148 @@
+//! Pre-cut clips through the range search: every database clip keyed whole and named after
+//! its nearest teacher motion, as a window of a continuous take is ([`RangeSearch::nearest`]),
+//! so that what carries the continuous search (the keys, and [`crate::travel`] when it
+//! weighs) is measured on supplied boundaries too, across performers and styles.
+//!
+//! Unlike a window, a clip's length does not limit its teachers: its boundaries were given,
+//! so a slow performer's whole technique is still that technique. Table 1's columns (in
+//! [`ContinuousReport`] form: every clip is retrieved once, correct when its nearest
+//! teacher carries its name).
+
+use super::continuous::Truth;
+use super::continuous::{key_text, keyer_of, read_rows, row_frames, score_hits, ContinuousError, ContinuousReport};
+use crate::name::Name;
+use crate::pipeline::PipelineConfig;
+use crate::range::Standardized;
+use crate::search::ranges::{Exemplar, RangeHit, RangeSearch};
+use crate::site::SiteMap;
+use crate::standardize::{StandardModel, UpperFrame};
+use std::path::{Path, PathBuf};
+
+/// The travel weights `--travel teachers` tries by default: none (the keys alone), then
+/// doubling from a quarter of a level per m/s.
+pub const DEFAULT_TRAVEL_GRID: &str = "0,0.25,0.5,1,2,4";
+
+/// One clip of a label file, standardized (what every key setting is computed from).
+struct Clip {
+    name: String,
+    frames: Standardized,
+}
+
+/// The clips of a label file's whole-body rows.
+fn load(path: &Path, upper: UpperFrame, model: &StandardModel) -> Result<Vec<Clip>, ContinuousError> {
+    let mut out = Vec::new();
+    for r in read_rows(path)? {
+        let rec = row_frames(&r)?;
+        let frames = Standardized::of_frames(&rec.frames, rec.calibration, &SiteMap::default(), upper, model);
+        out.push(Clip { name: Name::canonical(&r.name), frames });
+    }
+    Ok(out)
+}
+
+/// Table 1 of `database`'s clips against `teachers`' under `cfg`.
+fn table(
+    teachers: &[&[Clip]],
+    database: &[&[Clip]],
+    cfg: &PipelineConfig,
+    model: &StandardModel,
+) -> Result<ContinuousReport, ContinuousError> {
+    let keyer = keyer_of(cfg, model)?;
+    let whole = |c: &Clip| keyer.key(&c.frames, 0, c.frames.len() as u64);
+    let exemplars = teachers
+        .iter()
+        .flat_map(|t| t.iter())
+        .filter_map(|c| Some(Exemplar::new(c.name.clone(), whole(c)?, c.frames.len() as u64)))
+        .collect();
+    let mut search = RangeSearch::new(exemplars, &keyer);
+    if search.exemplars().is_empty() {
+        return Err(ContinuousError::Setup("the teacher files give no motion to compare with".into()));
+    }
+    search.length_ratio = f32::INFINITY;
+    let (mut hits, mut truth, mut end) = (Vec::new(), Vec::new(), 0u64);
+    for c in database.iter().flat_map(|d| d.iter()) {
+        let n = c.frames.len() as u64;
+        // Clips laid end to end, so that each is its own range of one virtual take.
+        let t = Truth { name: c.name.clone(), start: end, end: end + n };
+        if let Some((e, distance)) = whole(c).and_then(|k| search.nearest(&k, n)) {
+            let name = search.exemplars()[e].name.clone();
+            let ok = name == t.name;
+            hits.push((RangeHit { start: t.start, end: t.end, name, distance, spans: 1 }, ok));
+        }
+        truth.push(t);
+        end += n;
+    }
+    let mut r = score_hits(hits, &truth, 1.0);
+    (r.takes, r.frames, r.key) = (database.len(), end, key_text(cfg));
+    Ok(r)
+}
+
+fn slices(v: &[Vec<Clip>]) -> Vec<&[Clip]> {
+    v.iter().map(Vec::as_slice).collect()
+}
+
+/// Table 1 of the database files' clips, each named by its nearest teacher motion among the
+/// teacher files' clips (keyed with `cfg`, travel weighed by `cfg.travel`).
+pub fn evaluate(
+    teachers: &[PathBuf],
+    database: &[PathBuf],
+    cfg: &PipelineConfig,
+    model: &StandardModel,
+    mut progress: impl FnMut(&Path, usize),
+) -> Result<ContinuousReport, ContinuousError> {
+    let t: Vec<Vec<Clip>> = teachers.iter().map(|p| load(p, cfg.upper_frame, model)).collect::<Result<_, _>>()?;
+    let mut d = Vec::new();
+    for p in database {
+        let clips = load(p, cfg.upper_frame, model)?;
+        progress(p, clips.len());
+        d.push(clips);
+    }
+    table(&slices(&t), &slices(&d), cfg, model)
+}
+
+/// One candidate of [`choose`]: its key setting and its score on the teacher files.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Candidate {
+    pub key: String,
+    pub score: f64,
+}
+
+/// The setting chosen on the teacher files alone: each of `candidates` (key settings and
+/// travel weights) scored by leave-one-file-out (each teacher file searched with the others
+/// as teachers; score: the mean of (recall + precision) / 2); the best wins, ties to the
+/// earlier candidate (list the keys alone before any travel). Returns its index and every
+/// candidate's line; `progress` hears each. The files are read once.
+pub fn choose(
+    teachers: &[PathBuf],
+    candidates: &[PipelineConfig],
+    model: &StandardModel,
+    mut progress: impl FnMut(&Candidate),
+) -> Result<(usize, Vec<Candidate>), ContinuousError> {
+    if teachers.len() < 2 {
+        return Err(ContinuousError::Setup("choosing on the teacher files needs 2 or more of them".into()));
+    }
+    let mut loaded: Vec<(UpperFrame, Vec<Vec<Clip>>)> = Vec::new();
+    let mut lines = Vec::new();
+    let mut best: Option<(usize, f64)> = None;
+    for (c, cfg) in candidates.iter().enumerate() {
+        if !loaded.iter().any(|(u, _)| *u == cfg.upper_frame) {
+            let files = teachers.iter().map(|p| load(p, cfg.upper_frame, model)).collect::<Result<_, _>>()?;
+            loaded.push((cfg.upper_frame, files));
+        }
+        let files = &loaded.iter().find(|(u, _)| *u == cfg.upper_frame).expect("loaded above").1;
+        let mut sum = 0.0;
+        for (i, held) in files.iter().enumerate() {
+            let others: Vec<&[Clip]> =
+                files.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, t)| t.as_slice()).collect();
+            let r = table(&others, &[held.as_slice()], cfg, model)?;
+            sum += (r.recall + r.precision) / 2.0;
+        }
+        let line = Candidate { key: key_text(cfg), score: sum / files.len() as f64 };
+        progress(&line);
+        if best.is_none_or(|(_, b)| line.score > b + 1e-9) {
+            best = Some((c, line.score));
+        }
+        lines.push(line);
+    }
+    let (c, _) = best.ok_or_else(|| ContinuousError::Setup("no setting to choose from".into()))?;
+    Ok((c, lines))
+}
