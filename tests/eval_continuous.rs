@@ -12,13 +12,13 @@ fn subset(session: u32, data: &Path, per_name: usize, out: &Path) -> PathBuf {
     common::shorinryu_subset(session, data, out, |_, before| before < per_name)
 }
 
-/// `buyofu eval --continuous --json ARGS…` with sessions 1 and 2 (`per_name` clips a name)
-/// the teachers and session 3 the database: the JSON and the standard error.
-fn eval(data: &Path, per_name: usize, args: &[&str]) -> (serde_json::Value, String) {
+/// `buyofu eval MODE --json ARGS…` with sessions 1 and 2 (`per_name` clips a name) the
+/// teachers and session 3 the database: the JSON and the standard error.
+fn eval_as(mode: &str, data: &Path, per_name: usize, args: &[&str]) -> (serde_json::Value, String) {
     let dir = tempfile::tempdir().unwrap();
     let [t1, t2, db] = [1, 2, 3].map(|s| subset(s, data, per_name, dir.path()));
     let out = Command::new(env!("CARGO_BIN_EXE_buyofu"))
-        .args(["eval", "--continuous", "--json"])
+        .args(["eval", mode, "--json"])
         .args(args)
         .arg("--teacher")
         .arg(&t1)
@@ -31,6 +31,10 @@ fn eval(data: &Path, per_name: usize, args: &[&str]) -> (serde_json::Value, Stri
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(out.status.success(), "{stderr}");
     (serde_json::from_slice(&out.stdout).unwrap(), stderr)
+}
+
+fn eval(data: &Path, per_name: usize, args: &[&str]) -> (serde_json::Value, String) {
+    eval_as("--continuous", data, per_name, args)
 }
 
 #[test]
@@ -65,4 +69,70 @@ fn continuous_choose_picks_the_key_on_the_teachers() {
     assert_eq!(r["report"]["key"], r["chosen"]["key"], "the database is searched with the winner: {r}");
     assert_eq!(r["report"]["reject"], r["chosen"]["reject"], "{r}");
     assert_eq!(r["report"]["rows"].as_array().unwrap().len(), 12);
+}
+
+/// `--clips`: every database clip is retrieved once, for its nearest teacher clip's name;
+/// with `--travel teachers` the weight is chosen on the teacher files (each searched with
+/// the other), the keys alone (0) first, and the database searched with the winner.
+#[test]
+fn clips_are_named_by_their_nearest_teacher_and_travel_is_chosen_on_the_teachers() {
+    let Some(data) = common::shared_data() else { return };
+    let (r, _) = eval_as("--clips", &data, 2, &[]);
+    let rows = r["rows"].as_array().unwrap();
+    let total = |k: &str| rows.iter().map(|x| x[k].as_u64().unwrap()).sum::<u64>();
+    assert_eq!((total("appearances"), total("retrieved")), (24, 24), "one name per clip: {r}");
+    assert_eq!(r["recall"], r["precision"]);
+    assert!(r["recall"].as_f64().unwrap() > 0.75, "{r}");
+    let (c, stderr) = eval_as("--clips", &data, 2, &["--travel", "teachers", "--grid-travel", "0,1"]);
+    assert!(stderr.contains("setting 2 of 2"), "{stderr}");
+    let sweep = c["sweep"].as_array().unwrap();
+    assert!(
+        !sweep[0]["key"].as_str().unwrap().contains("travel")
+            && sweep[1]["key"].as_str().unwrap().ends_with("travel=1")
+    );
+    let best = sweep.iter().map(|x| x["score"].as_f64().unwrap()).fold(f64::MIN, f64::max);
+    assert_eq!(c["chosen"]["score"].as_f64().unwrap(), best, "{c}");
+    assert_eq!(c["report"]["key"], c["chosen"]["key"], "{c}");
+    if c["chosen"]["key"] == sweep[0]["key"] {
+        assert_eq!(c["report"]["recall"], r["recall"], "the keys alone are the first run's");
+    }
+}
+
+/// `buyofu eval-folds` cuts a styled dataset by its file names: every style searched once,
+/// the others the teachers in groups, only taught contents searched.
+#[test]
+fn eval_folds_writes_leave_styles_out_label_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    std::fs::create_dir(&data).unwrap();
+    let styles = ["a", "b", "c", "d"];
+    for s in styles {
+        for c in ["walk", "bow"] {
+            std::fs::write(data.join(format!("dataset-1_{c}_{s}_001.bvh")), "").unwrap();
+        }
+    }
+    std::fs::write(data.join("dataset-1_kick_a_001.bvh"), "").unwrap();
+    std::fs::write(data.join("dataset-1_walk_a_001.json"), "{}").unwrap();
+    let list = dir.path().join("styles.txt");
+    std::fs::write(&list, styles.map(|s| format!("dataset-1_{s}\n")).concat()).unwrap();
+    let out = dir.path().join("out");
+    let run = Command::new(env!("CARGO_BIN_EXE_buyofu"))
+        .args(["eval-folds", "--per-fold", "1", "--data"])
+        .arg(&data)
+        .arg("--styles")
+        .arg(&list)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert_eq!(stdout.lines().count(), 4, "{stdout}");
+    let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap();
+    // Fold 0 searches style a: its kick is taught by nobody else.
+    assert_eq!(read("fold0-database.tsv").lines().count(), 2, "{}", read("fold0-database.tsv"));
+    assert!(read("fold1-teacher.tsv").contains("kick_a"));
+    assert_eq!(read("fold1-teacher.tsv").lines().count(), 7);
+    assert_eq!(read("fold1-teacher-g0.tsv").lines().count(), 3, "style a: walk, bow, kick");
+    assert!(read("fold0-teacher-g2.tsv").lines().all(|l| l.contains("_d_001.bvh\t")), "group 2 of fold 0 is style d");
 }

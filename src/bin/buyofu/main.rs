@@ -8,6 +8,7 @@ mod client;
 mod demo;
 mod eval;
 mod export;
+mod folds;
 mod inspect;
 mod monitor;
 mod offline;
@@ -104,6 +105,8 @@ enum Command {
     Bench(bench::Bench),
     /// Boundary F1 of the motion detector on synthetic truth and joined Shorin-ryu clips.
     EvalBoundaries(boundaries::Args),
+    /// Leave-styles-out label files of a styled dataset (Bandai Namco's), for `eval`.
+    EvalFolds(folds::Args),
 }
 
 #[derive(clap::Args)]
@@ -210,6 +213,7 @@ fn run(command: Command, s: &SocketArgs) -> anyhow::Result<ExitCode> {
         Command::Eval(a) => eval::run(a),
         Command::Bench(b) => bench::run(b),
         Command::EvalBoundaries(a) => boundaries::run(a),
+        Command::EvalFolds(a) => folds::run(a),
     }
 }
 
