@@ -56,7 +56,8 @@ const NAMES: [&str; 3] = ["Age Uke", "Gedan Barai > Age Uke", "Chudan Tsuki"];
 
 #[test]
 fn range_search_finds_named_ranges_in_another_take_online_and_offline_alike() {
-    let mut rig = Rig::start(RigOptions::default());
+    // Travel weighed beside the keys, as `[pipeline] travel` asks: offline reads the same file.
+    let mut rig = Rig::start(RigOptions { settings: &[("pipeline", "travel = 1.0")], ..RigOptions::default() });
     let mut c = rig.control();
     let mut q = rig.query();
     calibrate(&mut c, "A1");
@@ -152,8 +153,10 @@ fn range_search_finds_named_ranges_in_another_take_online_and_offline_alike() {
     let s = rig.signal_and_wait(libc::SIGTERM, Duration::from_secs(10));
     assert!(s.success(), "{s}");
     let db = rig.db.to_str().unwrap().to_string();
+    let config = rig.config.to_str().unwrap().to_string();
     let offline = |extra: &[&str]| -> Value {
-        let mut args = vec!["search", "--db", &db, "Age Uke", "--mode", "ranges", "--limit", "1000", "--json"];
+        let mut args =
+            vec!["--config", &config, "search", "--db", &db, "Age Uke", "--mode", "ranges", "--limit", "1000", "--json"];
         args.extend(extra);
         let out = Command::new(env!("CARGO_BIN_EXE_buyofu"))
             .args(&args)
