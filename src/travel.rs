@@ -41,7 +41,7 @@ impl Travel {
     /// root sample; an invalid root is bridged from the nearest valid frame. None when no
     /// frame of the range has a valid root, or the range is a single frame.
     pub fn of(get: impl Fn(u64) -> StdSample, a: u64, b: u64, n: usize, fps: f32) -> Option<Travel> {
-        if b <= a || n < 2 || !(fps > 0.0) {
+        if b <= a || n < 2 || fps.is_nan() || fps <= 0.0 {
             return None;
         }
         let near = |i: u64| -> Option<StdSample> {

@@ -99,7 +99,7 @@ enum Command {
     /// The motion words of the teacher names, with counts (query socket, or --db offline).
     Words(words::WordsArgs),
     /// The paper's Table 1: search every name of a database with a teacher dictionary.
-    Eval(eval::Args),
+    Eval(Box<eval::Args>),
     /// Benchmarks, reported as ratios to a baseline measured in the same run.
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -210,7 +210,7 @@ fn run(command: Command, s: &SocketArgs) -> anyhow::Result<ExitCode> {
             Some(_) => words::words(a),
             None => online::words(a.json, s),
         },
-        Command::Eval(a) => eval::run(a),
+        Command::Eval(a) => eval::run(*a),
         Command::Bench(b) => bench::run(b),
         Command::EvalBoundaries(a) => boundaries::run(a),
         Command::EvalFolds(a) => folds::run(a),
