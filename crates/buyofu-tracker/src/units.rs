@@ -5,7 +5,7 @@
 //! of a pose is the sensor → tracker rotation `Rz(az)·Ry(el)·Rx(roll)`; every codec converts
 //! to and from that quaternion here and nowhere else, so the convention has one home.
 
-use glam::{EulerRot, Quat};
+use glam::{EulerRot, Mat3, Quat};
 
 /// Metres per inch.
 pub const INCH: f32 = 0.0254;
@@ -60,6 +60,42 @@ pub fn quat_from_euler_deg_fast(azimuth: f32, elevation: f32, roll: f32) -> Quat
 pub fn euler_deg_from_quat(q: Quat) -> [f32; 3] {
     let (a, e, r) = euler_from_quat(q);
     [a.to_degrees(), e.to_degrees(), r.to_degrees()]
+}
+
+/// The rotation a decoded quaternion stands for, normalized, when its squared length is
+/// within `tolerance` of 1; `None` when it is further (or not finite): a unit quaternion
+/// has one number more than a rotation needs, and that redundancy is what tells a
+/// corrupted record from a true one.
+pub fn rotation_of_unit_quat(q: Quat, tolerance: f32) -> Option<Quat> {
+    let len2 = q.length_squared();
+    if !len2.is_finite() || (len2 - 1.0).abs() > tolerance {
+        return None;
+    }
+    Some(q / len2.sqrt())
+}
+
+/// The rotation a decoded direction cosine matrix stands for, when every element of
+/// `MᵀM − I` is within `tolerance` and the determinant is positive (a rotation, not a
+/// reflection); `None` otherwise. Six constraints on nine numbers: the same test as
+/// [`rotation_of_unit_quat`], with more redundancy.
+pub fn rotation_of_orthonormal(m: Mat3, tolerance: f32) -> Option<Quat> {
+    let gram = (m.transpose() * m - Mat3::IDENTITY).to_cols_array();
+    let worst = gram.iter().fold(0.0f32, |a, e| a.max(e.abs()));
+    // `!(worst <= tolerance)` also refuses NaN.
+    if !(worst <= tolerance) || m.determinant() <= 0.0 {
+        return None;
+    }
+    let q = Quat::from_mat3(&m).normalize();
+    q.is_finite().then_some(q)
+}
+
+/// The largest deviation [`rotation_of_unit_quat`] (`elements` = 4) or
+/// [`rotation_of_orthonormal`] (`elements` = 3, a column) can see from a true rotation
+/// whose elements are each off by at most `element_error` (quantization): with `v` unit
+/// and `|εᵢ| ≤ e`, `|(v + ε)·(w + ε′) − v·w| ≤ |ε| + |ε′| + |ε||ε′| ≤ 2√k·e + k·e²`.
+pub fn unit_tolerance(elements: usize, element_error: f32) -> f32 {
+    let k = elements as f32;
+    2.0 * k.sqrt() * element_error + k * element_error * element_error
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 //! (the scaling divisor, the quaternion/matrix convention) and is used by both.
 
 use crate::frame::{Pose, Sample};
-use crate::units::{euler_deg_from_quat, half_sin_cos_deg, quat_from_euler_deg, quat_from_half_sin_cos, INCH};
+use crate::units::{self, euler_deg_from_quat, half_sin_cos_deg, quat_from_euler_deg, quat_from_half_sin_cos, INCH};
 use glam::{Mat3, Quat, Vec3};
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
@@ -28,9 +28,9 @@ pub const ANGLE_FULL_SCALE_DEG: f32 = 180.0;
 /// The longest record: POSITION/MATRIX (24 bytes) + button + address.
 pub const MAX_RECORD_LEN: usize = 26;
 
-/// How far a decoded quaternion's length or a matrix column's length may stray from 1
-/// before the record is taken for garbage (the device's own error is ~1e-4).
-const UNIT_TOLERANCE: f32 = 0.05;
+/// Slack for the decoder's own f32 arithmetic in the rotation checks (a few ulps of 1,
+/// some 30 times below the quantization's bound).
+const ARITHMETIC_SLACK: f32 = 1e-5;
 
 /// Decodes one word from its two bytes (LS first, 7 data bits each, phasing bit ignored).
 pub fn decode_word(ls: u8, ms: u8) -> i16 {
@@ -401,7 +401,7 @@ impl Codec {
                 let half = |i: usize| table[angle_index(word(n + i))];
                 sample.pose.rot = quat_from_half_sin_cos(half(0), half(1), half(2));
             }
-            // Not the daemon's formats: the reference path, with its rotation checks.
+            // No trigonometry to save here: the reference path, with its rotation checks.
             Orientation::Matrix | Orientation::Quaternion => return self.decode_record(format, data),
         }
         Some(sample)
@@ -443,13 +443,22 @@ impl Codec {
         }
     }
 
+    /// How far from unit length (squared) a quaternion, or from orthonormal (each element
+    /// of `MᵀM − I`) a matrix, the device can send: each element is a 14-bit word, off
+    /// from the true value by at most one step (rounded or truncated to the spec's
+    /// resolution, full scale / 8192; +1.0 itself goes out as 0.99988, one step short), so
+    /// the deviation stays within [`units::unit_tolerance`] of that step over the
+    /// `elements` of a quaternion (4) or a matrix column (3). A byte corrupted on the line
+    /// moves one element by a multiple of 1/8192 (LS byte) or 1/64 (MS byte), which puts
+    /// the length beyond this bound unless the new value happens to keep it (in effect an
+    /// element's sign flipped: a rare coincidence of both bytes, measured in the tests).
+    /// The LS byte alone turns a rotation by at most 1.8°.
+    pub fn unit_tolerance(&self, elements: usize) -> f32 {
+        units::unit_tolerance(elements, self.lsb(1.0)) + ARITHMETIC_SLACK
+    }
+
     fn rotation_of_quat(&self, v: &[f32]) -> Option<Quat> {
-        let q = Quat::from_xyzw(v[1], v[2], v[3], v[0]);
-        let len = q.length();
-        if !len.is_finite() || (len - 1.0).abs() > UNIT_TOLERANCE {
-            return None;
-        }
-        let q = q / len;
+        let q = units::rotation_of_unit_quat(Quat::from_xyzw(v[1], v[2], v[3], v[0]), self.unit_tolerance(4))?;
         Some(match self.convention {
             QuatConvention::Inverse => q.conjugate(),
             QuatConvention::Direct => q,
@@ -458,16 +467,11 @@ impl Codec {
 
     fn rotation_of_matrix(&self, v: &[f32]) -> Option<Quat> {
         let d = Mat3::from_cols_slice(v);
-        let unit_cols = [d.x_axis, d.y_axis, d.z_axis].iter().all(|c| (c.length() - 1.0).abs() <= UNIT_TOLERANCE);
-        if !unit_cols || (d.determinant() - 1.0).abs() > 3.0 * UNIT_TOLERANCE {
-            return None;
-        }
-        let r = match self.convention {
-            QuatConvention::Inverse => d.transpose(),
-            QuatConvention::Direct => d,
-        };
-        let q = Quat::from_mat3(&r).normalize();
-        q.is_finite().then_some(q)
+        let q = units::rotation_of_orthonormal(d, self.unit_tolerance(3))?;
+        Some(match self.convention {
+            QuatConvention::Inverse => q.conjugate(),
+            QuatConvention::Direct => q,
+        })
     }
 }
 
@@ -806,8 +810,136 @@ mod tests {
         }
     }
 
+    /// The formats whose orientation carries redundancy, and the elements it spans.
+    const REDUNDANT: [(Format, usize); 4] =
+        [(Format::Quaternion, 4), (Format::PositionQuaternion, 4), (Format::Matrix, 3), (Format::PositionMatrix, 3)];
+
+    /// The exact deviation from unit (quaternion) or orthonormal (matrix) of a record's
+    /// orientation elements, in f64.
+    fn exact_deviation(format: Format, vals: &[f32]) -> f64 {
+        let n = if format.has_position() { 3 } else { 0 };
+        let v: Vec<f64> = vals[n..format.words()].iter().map(|&x| x as f64).collect();
+        if format.orientation() == Orientation::Quaternion {
+            return (v.iter().map(|x| x * x).sum::<f64>() - 1.0).abs();
+        }
+        let col = |c: usize| &v[3 * c..3 * c + 3];
+        let mut worst = 0.0f64;
+        for i in 0..3 {
+            for j in 0..3 {
+                let dot: f64 = col(i).iter().zip(col(j)).map(|(a, b)| a * b).sum();
+                worst = worst.max((dot - if i == j { 1.0 } else { 0.0 }).abs());
+            }
+        }
+        worst
+    }
+
+    /// Rotations spread over the sphere (a low-discrepancy sequence), for the counts below.
+    fn spread_rotations(n: usize) -> impl Iterator<Item = Quat> {
+        let frac = |x: f64| x - x.floor();
+        (0..n).map(move |k| {
+            let k = k as f64 + 0.5;
+            let a = frac(k * 0.618_033_988_75) * 360.0 - 180.0;
+            let e = (2.0 * frac(k * 0.754_877_666_2) - 1.0).asin().to_degrees();
+            let r = frac(k * 0.569_840_290_998) * 360.0 - 180.0;
+            quat_from_euler_deg(a as f32, e as f32, r as f32)
+        })
+    }
+
+    /// Every single-byte corruption of an orientation element (both bytes, all 128
+    /// values) of records spread over the rotations: how many still pass the rotation
+    /// check turned by more than 2°, of all the corruptions that turned by that much.
+    #[test]
+    fn corrupted_orientation_bytes_are_caught() {
+        let codec = Codec::new(FULL_SCALE_ERC_IN);
+        for (format, _) in REDUNDANT.into_iter().filter(|(f, _)| f.has_position()) {
+            let (mut far, mut far_passed, mut ls_far) = (0u32, 0u32, 0u32);
+            for rot in spread_rotations(200) {
+                let pose = Pose { pos: Vec3::new(0.5, -0.3, 1.0), rot };
+                let mut clean = Vec::new();
+                codec.encode_record(&mut clean, format, &pose, None, None);
+                let truth = codec.decode_record(format, &clean).unwrap().pose.rot;
+                for byte in 6..2 * format.words() {
+                    for value in 0..0x80u8 {
+                        let mut rec = clean.clone();
+                        rec[byte] = value;
+                        let turned = |q: Quat| rotation_angle(q, truth).to_degrees() > 2.0;
+                        let raw = codec.scale_words(format, &record_words(format, &rec).unwrap());
+                        let n = if format.orientation() == Orientation::Quaternion { 4 } else { 9 };
+                        let as_is = if n == 4 {
+                            Quat::from_xyzw(raw[4], raw[5], raw[6], raw[3]).normalize()
+                        } else {
+                            Quat::from_mat3(&Mat3::from_cols_slice(&raw[3..12])).normalize()
+                        };
+                        let as_is = if codec.convention == QuatConvention::Inverse { as_is.conjugate() } else { as_is };
+                        if !turned(as_is) {
+                            continue;
+                        }
+                        far += 1;
+                        ls_far += (byte % 2 == 0) as u32;
+                        if codec.decode_record(format, &rec).is_some() {
+                            far_passed += 1;
+                        }
+                    }
+                }
+            }
+            eprintln!("{format:?}: {far_passed} of {far} corruptions beyond 2° pass");
+            assert!(far > 50_000, "{format:?}: {far} corruptions turned the rotation by more than 2°");
+            assert_eq!(ls_far, 0, "{format:?}: an LS byte alone turns a rotation by less than 2°");
+            // Measured: 144 of 99 835 (quaternion), 0 of 214 121 (matrix).
+            assert!(far_passed * 1000 <= far * 2, "{format:?}: {far_passed} of {far} passed");
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(512))]
+
+        /// A device that rounds or truncates each element to its word (any of the two
+        /// words around the exact value, chosen per element) sends a rotation that passes.
+        #[test]
+        fn every_pose_the_device_can_send_passes(
+            codec in codec_strategy(),
+            pose in pose_strategy(36.0),
+            fi in 0usize..4,
+            up in proptest::array::uniform12(any::<bool>()),
+        ) {
+            let (format, _) = REDUNDANT[fi];
+            let vals = codec.record_values(format, &pose);
+            let mut rec = Vec::new();
+            for (i, &x) in vals[..format.words()].iter().enumerate() {
+                let full_scale = if word_kind(format, i) == WordKind::Position { codec.full_scale_in } else { 1.0 };
+                let steps = x / full_scale * codec.divisor.value() / 4.0;
+                let steps = if up[i] { steps.ceil() } else { steps.floor() };
+                rec.extend_from_slice(&encode_word((steps.clamp(-8192.0, 8191.0) as i32 * 4) as i16));
+            }
+            let s = codec.decode_record(format, &rec);
+            prop_assert!(s.is_some(), "{:?} of {:?} refused", format, pose.rot);
+            let q = s.unwrap().pose.rot;
+            prop_assert!(rotation_angle(q, pose.rot) < 0.1f32.to_radians());
+        }
+
+        /// One orientation byte corrupted: when the elements' exact deviation from a
+        /// rotation is beyond the bound, the record is refused.
+        #[test]
+        fn a_corrupted_word_beyond_the_bound_is_refused(
+            codec in codec_strategy(),
+            pose in pose_strategy(36.0),
+            fi in 0usize..4,
+            element in 0usize..9,
+            ms in any::<bool>(),
+            value in 0u8..0x80,
+        ) {
+            let (format, k) = REDUNDANT[fi];
+            let n = if format.has_position() { 3 } else { 0 };
+            let word = n + element % (format.words() - n);
+            let mut rec = Vec::new();
+            codec.encode_record(&mut rec, format, &pose, None, None);
+            rec[2 * word + ms as usize] = value;
+            let vals = codec.decode_values(format, &rec).unwrap();
+            let deviation = exact_deviation(format, &vals);
+            if deviation > codec.unit_tolerance(k) as f64 + 1e-6 {
+                prop_assert!(codec.decode_record(format, &rec).is_none(), "{:?}: deviation {}", format, deviation);
+            }
+        }
 
         /// The lexer's fast decoder is the reference decoder, bit for bit, on any bytes.
         #[test]

@@ -40,8 +40,9 @@ const POSITION_LIMIT: f32 = 10_000.0;
 /// Largest Euler angle in degrees (the device reports azimuth and roll in ±180,
 /// elevation in ±90; a little slack for other firmware).
 const ANGLE_LIMIT: f32 = 360.5;
-/// How far from unit length a quaternion, or from orthonormal a direction cosine matrix,
-/// may be (f32 rounding on the device is far below this; misframed bytes far above).
+/// How far a quaternion's squared length from 1, or an element of `MᵀM − I` of a direction
+/// cosine matrix from 0, may be (the device's f32 rounding is far below this; misframed
+/// bytes far above).
 const UNIT_TOLERANCE: f32 = 0.02;
 
 /// One output item of an `O` list.
@@ -587,21 +588,13 @@ fn matrix_from_rows(v: &[f32; 9]) -> Mat3 {
 
 /// The rotation of direction cosines (row-major), if the matrix is a rotation.
 fn quat_from_direction_cosines(v: &[f32; 9], item: u8) -> Result<Quat, RecordError> {
-    let m = matrix_from_rows(v);
-    let err = m.transpose() * m - Mat3::IDENTITY;
-    let worst = err.to_cols_array().iter().fold(0.0f32, |a, e| a.max(e.abs()));
-    if worst > UNIT_TOLERANCE || m.determinant() <= 0.0 {
-        return Err(RecordError::Implausible { item, why: "direction cosines are not a rotation" });
-    }
-    Ok(Quat::from_mat3(&m).normalize())
+    units::rotation_of_orthonormal(matrix_from_rows(v), UNIT_TOLERANCE)
+        .ok_or(RecordError::Implausible { item, why: "direction cosines are not a rotation" })
 }
 
 fn quat_from_wxyz(v: [f32; 4], item: u8) -> Result<Quat, RecordError> {
-    let q = Quat::from_xyzw(v[1], v[2], v[3], v[0]);
-    if (q.length() - 1.0).abs() > UNIT_TOLERANCE {
-        return Err(RecordError::Implausible { item, why: "quaternion is not of unit length" });
-    }
-    Ok(q.normalize())
+    units::rotation_of_unit_quat(Quat::from_xyzw(v[1], v[2], v[3], v[0]), UNIT_TOLERANCE)
+        .ok_or(RecordError::Implausible { item, why: "quaternion is not of unit length" })
 }
 
 fn check_position(p: [f32; 3], item: u8) -> Result<Vec3, RecordError> {
