@@ -126,7 +126,7 @@ fn flock_erc_at_address_2() {
 fn flock_stream_mode_at_a_report_rate_that_fits() {
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("tty");
-    // 15 birds × 13 bytes at 100 Hz / 2 = 9750 B/s: fits 115200 baud.
+    // 15 birds × 15 bytes (POSITION/QUATERNION) at 100 Hz / 2 = 11,250 B/s: fits 115200 baud.
     let _sim = lockstep_flock(&link, Some(1), 100.0);
     let rt = runtime();
     let mut cfg = link_config(&link, Protocol::Flock, 15);

@@ -84,12 +84,13 @@ mod flock {
         assert_eq!(session.measurement_rate_hz(), 100.0);
         assert_eq!(session.model_id(), "6DFOB");
         assert_eq!(session.software_revision(), SOFTWARE_REVISION);
-        assert_eq!(session.bytes_per_frame(), 39);
+        // The default POSITION/QUATERNION: 3 birds × (14 data bytes + the address).
+        assert_eq!(session.bytes_per_frame(), 45);
 
         let mut lx = session.lexer();
         port.send(FlockSession::poll_bytes()).await.unwrap();
         let f = read_frames(&mut port, &mut lx, 1).await;
-        check_frame(&f[0], &fixed(3), Format::PositionAngles, 144.0);
+        check_frame(&f[0], &fixed(3), Format::PositionQuaternion, 144.0);
 
         port.send(&session.stream_start_bytes()).await.unwrap();
         let t0 = Instant::now();
@@ -119,7 +120,7 @@ mod flock {
         let mut lx = session.lexer();
         port.send(FlockSession::poll_bytes()).await.unwrap();
         let f = read_frames(&mut port, &mut lx, 1).await;
-        check_frame(&f[0], &fixed(15), Format::PositionAngles, 144.0);
+        check_frame(&f[0], &fixed(15), Format::PositionQuaternion, 144.0);
         stop.store(true, Ordering::Relaxed);
         handle.join().unwrap();
         drop(slave);

@@ -24,6 +24,7 @@ use crate::client::{Client, ClientError};
 use anyhow::{bail, Context};
 use buyofu::frame::Frame;
 use buyofu::link::{self, LinkConfig, LinkEvent};
+use buyofu::tracker::flock::{FlockSetup, Format};
 use buyofu::tracker::{Protocol, Waits};
 use rand::{Rng, SeedableRng};
 use serde_json::{json, Value};
@@ -49,6 +50,10 @@ pub struct Args {
     /// SIGKILLs during a take.
     #[arg(long, default_value_t = 5)]
     kills: usize,
+    /// The Flock's output record (`[tracker.flock] format`), in every run; default the
+    /// daemon's.
+    #[arg(long, value_parser = parse_format)]
+    format: Option<Format>,
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Keep the files (configuration, database, logs) in DIR.
@@ -56,6 +61,14 @@ pub struct Args {
     keep: Option<PathBuf>,
     #[arg(long)]
     json: bool,
+}
+
+/// A format by its configuration name (`position_quaternion`).
+fn parse_format(s: &str) -> Result<Format, String> {
+    serde_json::from_value(Value::String(s.to_owned())).map_err(|_| {
+        let names: Vec<String> = Format::ALL.iter().map(|f| json!(f).as_str().unwrap_or_default().to_owned()).collect();
+        format!("unknown format '{s}' ({})", names.join(", "))
+    })
 }
 
 const SENSORS: usize = 15;
@@ -79,20 +92,23 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             tmp.path().to_path_buf()
         }
     };
+    let format = a.format.unwrap_or(FlockSetup::default().format);
     let bins = Bins::find()?;
     let say = |m: &str| eprintln!("bench faults: {m}");
 
+    say(&format!("format {}", json!(format)));
     say(&format!("{} unplugs, {} s apart", a.unplugs, a.spacing));
-    let unplugs = unplug_run(&bins, &dir.join("unplugs"), a.unplugs, a.spacing)?;
+    let unplugs = unplug_run(&bins, &dir.join("unplugs"), format, a.unplugs, a.spacing)?;
     say(&format!("{} kills during a take", a.kills));
-    let kills = kill_run(&bins, &dir.join("kills"), a.kills, a.seed)?;
+    let kills = kill_run(&bins, &dir.join("kills"), format, a.kills, a.seed)?;
     say(&format!("line errors at {}: {} min of frames, clean and noisy", a.line_errors, a.line_minutes));
     let frames = (a.line_minutes * 60.0 * FPS).round() as usize;
-    let line = line_run(&bins, &dir.join("line"), frames, a.line_errors, a.seed)?;
+    let line = line_run(&bins, &dir.join("line"), format, frames, a.line_errors, a.seed)?;
 
     let mut times = unplugs.times.clone();
     times.sort_by(f64::total_cmp);
     let out = json!({
+        "format": format,
         "unplugs": a.unplugs,
         "reconnected": unplugs.reconnected,
         "reconnect_p50_s": round3(percentile(&times, 0.50)),
@@ -100,7 +116,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         "lost_notices": unplugs.lost,
         "bad_accepted": line.bad_accepted,
         "clean_kept": (line.clean_kept * 1e4).round() / 1e4,
-        "implausible_samples": line.implausible,
+        "implausible_samples": line.refused.implausible,
+        "rejected_records": line.refused.rejected,
         "line_frames": line.frames,
         "kills": a.kills,
         "lost_after_flush": kills.lost_after_flush,
@@ -179,15 +196,17 @@ struct Scene {
 }
 
 impl Scene {
-    fn new(dir: &Path) -> anyhow::Result<Scene> {
+    fn new(dir: &Path, format: Format) -> anyhow::Result<Scene> {
         std::fs::create_dir_all(dir)?;
         let tty = dir.join("tty");
         let config = dir.join("buyofu.toml");
         let text = format!(
-            "[daemon]\nrun_dir = {run:?}\ndb = {db:?}\nlog = \"info,sled=warn\"\n\n[tracker]\nport = {tty:?}\n",
+            "[daemon]\nrun_dir = {run:?}\ndb = {db:?}\ncontrol_group = \"\"\nlog = \"info,sled=warn\"\n\n[tracker]\nport = {tty:?}\n\n\
+             [tracker.flock]\nformat = {format}\n",
             run = dir.join("run").display().to_string(),
             db = dir.join("db").display().to_string(),
             tty = tty.display().to_string(),
+            format = json!(format),
         );
         std::fs::write(&config, text)?;
         Ok(Scene { dir: dir.to_path_buf(), tty, config })
@@ -273,8 +292,8 @@ struct Unplugs {
     times: Vec<f64>,
 }
 
-fn unplug_run(bins: &Bins, dir: &Path, n: usize, spacing: f64) -> anyhow::Result<Unplugs> {
-    let scene = Scene::new(dir)?;
+fn unplug_run(bins: &Bins, dir: &Path, format: Format, n: usize, spacing: f64) -> anyhow::Result<Unplugs> {
+    let scene = Scene::new(dir, format)?;
     let sim = scene.sim(bins)?;
     let mut daemon = scene.daemon(bins, 0)?;
     scene.connected(&mut daemon)?;
@@ -319,8 +338,8 @@ struct Kills {
     worst_loss_ms: f64,
 }
 
-fn kill_run(bins: &Bins, dir: &Path, n: usize, seed: u64) -> anyhow::Result<Kills> {
-    let scene = Scene::new(dir)?;
+fn kill_run(bins: &Bins, dir: &Path, format: Format, n: usize, seed: u64) -> anyhow::Result<Kills> {
+    let scene = Scene::new(dir, format)?;
     let _sim = scene.sim(bins)?;
     let mut rng = rand::rngs::SmallRng::seed_from_u64(seed);
     let mut k = Kills { lost_after_flush: 0, worst_loss_ms: 0.0 };
@@ -368,16 +387,17 @@ fn kill_run(bins: &Bins, dir: &Path, n: usize, seed: u64) -> anyhow::Result<Kill
 struct Line {
     bad_accepted: u64,
     clean_kept: f64,
-    implausible: u64,
+    refused: Refused,
     frames: usize,
 }
 
-fn line_run(bins: &Bins, dir: &Path, frames: usize, rate: f64, seed: u64) -> anyhow::Result<Line> {
+fn line_run(bins: &Bins, dir: &Path, format: Format, frames: usize, rate: f64, seed: u64) -> anyhow::Result<Line> {
     std::fs::create_dir_all(dir)?;
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build()?;
     // The clean run has a margin so that every noisy frame finds its clean one.
-    let (clean, _) = replay(bins, dir, "clean", frames + REALIGN_WINDOW as usize, 0.0, seed, &rt)?;
-    let (noisy, implausible) = replay(bins, dir, "noisy", frames, rate, seed, &rt)?;
+    let run = Replay { bins, dir, format, seed, rt: &rt };
+    let (clean, _) = run.frames("clean", frames + REALIGN_WINDOW as usize, 0.0)?;
+    let (noisy, refused) = run.frames("noisy", frames, rate)?;
     let mut bad = 0u64;
     let mut kept = 0u64;
     let mut offset: isize = 0;
@@ -414,7 +434,7 @@ fn line_run(bins: &Bins, dir: &Path, frames: usize, rate: f64, seed: u64) -> any
     Ok(Line {
         bad_accepted: bad,
         clean_kept: kept as f64 / (noisy.len() * SENSORS).max(1) as f64,
-        implausible,
+        refused,
         frames: noisy.len(),
     })
 }
@@ -444,45 +464,55 @@ fn align(f: &Frame, clean: &[Frame], j: isize, prev: isize) -> isize {
 /// How far (in frames) the alignment looks when it lost the noisy run.
 const REALIGN_WINDOW: isize = 400;
 
-/// One lock-step run of the simulator through the link: `frames` frames, and the samples
-/// the link found implausible.
-fn replay(
-    bins: &Bins,
-    dir: &Path,
-    name: &str,
-    frames: usize,
-    errors: f64,
+/// What the link refused in a run: samples found implausible, records rejected by the lexer.
+struct Refused {
+    implausible: u64,
+    rejected: u64,
+}
+
+/// The lock-step runs of the simulator through the link.
+struct Replay<'a> {
+    bins: &'a Bins,
+    dir: &'a Path,
+    format: Format,
     seed: u64,
-    rt: &tokio::runtime::Runtime,
-) -> anyhow::Result<(Vec<Frame>, u64)> {
-    let tty = dir.join(format!("{name}.tty"));
-    let mut c = Command::new(&bins.sim);
-    c.args(["--protocol", "flock", "--sensors", "15", "--max", "--rate", "30", "--noise", "0"])
-        .args(["--seed", &seed.to_string(), "--line-errors", &errors.to_string(), "--link"])
-        .arg(&tty);
-    let _sim = Proc::spawn(c, &dir.join(format!("{name}.sim.log")))?;
-    wait_for(|| tty.exists(), Duration::from_secs(10), "the simulator's pty")?;
-    let mut cfg = LinkConfig::new(tty.to_str().context("a UTF-8 path")?, Protocol::Flock, SENSORS);
-    cfg.fps = REPLAY_POLL_HZ;
-    // Only the budget check reads it: a pty carries any rate.
-    cfg.baud = 2_000_000;
-    cfg.waits = Waits::short();
-    cfg.measurement_interval = Some(Duration::from_secs_f64(1.0 / FPS));
-    let (tx, rx) = crossbeam_channel::bounded(4096);
-    let h = {
-        let _g = rt.enter();
-        link::spawn(cfg, tx)?
-    };
-    let mut out = Vec::with_capacity(frames);
-    let deadline = Instant::now() + Duration::from_secs_f64(frames as f64 / REPLAY_POLL_HZ * 4.0 + 30.0);
-    while out.len() < frames {
-        match rx.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
-            Ok(LinkEvent::Frame(f)) => out.push(f),
-            Ok(LinkEvent::Device(_)) => {}
-            Err(_) => bail!("{name} run: {} of {frames} frames in time; see {}", out.len(), dir.display()),
+    rt: &'a tokio::runtime::Runtime,
+}
+
+impl Replay<'_> {
+    /// One run: `frames` frames at byte error rate `errors`, and what the link refused.
+    fn frames(&self, name: &str, frames: usize, errors: f64) -> anyhow::Result<(Vec<Frame>, Refused)> {
+        let Replay { bins, dir, format, seed, rt } = *self;
+        let tty = dir.join(format!("{name}.tty"));
+        let mut c = Command::new(&bins.sim);
+        c.args(["--protocol", "flock", "--sensors", "15", "--max", "--rate", "30", "--noise", "0"])
+            .args(["--seed", &seed.to_string(), "--line-errors", &errors.to_string(), "--link"])
+            .arg(&tty);
+        let _sim = Proc::spawn(c, &dir.join(format!("{name}.sim.log")))?;
+        wait_for(|| tty.exists(), Duration::from_secs(10), "the simulator's pty")?;
+        let mut cfg = LinkConfig::new(tty.to_str().context("a UTF-8 path")?, Protocol::Flock, SENSORS);
+        cfg.fps = REPLAY_POLL_HZ;
+        // Only the budget check reads it: a pty carries any rate.
+        cfg.baud = 2_000_000;
+        cfg.waits = Waits::short();
+        cfg.flock.format = format;
+        cfg.measurement_interval = Some(Duration::from_secs_f64(1.0 / FPS));
+        let (tx, rx) = crossbeam_channel::bounded(4096);
+        let h = {
+            let _g = rt.enter();
+            link::spawn(cfg, tx)?
+        };
+        let mut out = Vec::with_capacity(frames);
+        let deadline = Instant::now() + Duration::from_secs_f64(frames as f64 / REPLAY_POLL_HZ * 4.0 + 30.0);
+        while out.len() < frames {
+            match rx.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
+                Ok(LinkEvent::Frame(f)) => out.push(f),
+                Ok(LinkEvent::Device(_)) => {}
+                Err(_) => bail!("{name} run: {} of {frames} frames in time; see {}", out.len(), dir.display()),
+            }
         }
+        let stats = h.stats.snapshot();
+        rt.block_on(h.stop())?;
+        Ok((out, Refused { implausible: stats.implausible_samples, rejected: stats.rejected_records }))
     }
-    let implausible = h.stats.snapshot().implausible_samples;
-    rt.block_on(h.stop())?;
-    Ok((out, implausible))
 }

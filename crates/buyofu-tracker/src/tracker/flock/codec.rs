@@ -109,7 +109,7 @@ pub enum Format {
     Angles,
     /// Rotation matrix (`X`).
     Matrix,
-    /// Position then angles (`Y`): the compact 6-DOF format, the default.
+    /// Position then angles (`Y`): the compact 6-DOF format, the device's own at power-on.
     #[default]
     PositionAngles,
     /// Position then matrix (`Z`).

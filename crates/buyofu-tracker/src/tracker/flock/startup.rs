@@ -24,8 +24,12 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct FlockSetup {
-    /// Output format (default POSITION/ANGLES: the compact 6-DOF record, 13 bytes a bird
-    /// in group mode).
+    /// Output format. Default POSITION/QUATERNION (15 bytes a bird in group mode, 59% of
+    /// 115200 baud for 15 birds at 30 fps): a unit quaternion carries one number more than
+    /// a rotation needs, so the decoder refuses an orientation corrupted on the line (the
+    /// Flock has no checksum), which three angles cannot show. POSITION/ANGLES (13 bytes)
+    /// is the compact record; POSITION/MATRIX (25 bytes, 98% of the link) has more
+    /// redundancy but no room left on the line.
     pub format: Format,
     /// Hemisphere (default forward: the transmitter stands behind the capture volume
     /// and the actor stays in front of it, as the simulator places it; a ceiling-mounted
@@ -56,7 +60,7 @@ pub struct FlockSetup {
 impl Default for FlockSetup {
     fn default() -> Self {
         FlockSetup {
-            format: Format::PositionAngles,
+            format: Format::PositionQuaternion,
             hemisphere: Hemisphere::Forward,
             group: true,
             units: 0,
@@ -488,7 +492,9 @@ mod tests {
         assert_eq!(s.units_for(15), 16);
         assert_eq!(FlockSetup { erc: false, ..s.clone() }.units_for(15), 15);
         assert_eq!(FlockSetup { units: 4, ..s.clone() }.units_for(2), 4);
-        assert_eq!(s.layout().len(), 13);
+        // POSITION/QUATERNION: 7 words and the address byte.
+        assert_eq!(s.layout().len(), 15);
+        assert_eq!(FlockSetup { format: Format::PositionAngles, ..s }.layout().len(), 13);
     }
 
     #[test]
@@ -496,10 +502,16 @@ mod tests {
         let setup = FlockSetup::default();
         let receivers: Vec<u8> = (2..=16).collect();
         let s = FlockSession::assumed(&setup, &receivers, 144.0).unwrap();
-        assert_eq!(s.bytes_per_frame(), 15 * 13);
+        assert_eq!(s.bytes_per_frame(), 15 * 15);
         assert_eq!(s.wire_fps(30.0), 30.0);
         assert_eq!(s.addressing(), AddressingMode::Expanded);
-        assert!(s.budget(30.0, 115_200).check().is_ok());
+        let budget = s.budget(30.0, 115_200);
+        assert!(budget.check().is_ok());
+        assert!((budget.utilization() - 6750.0 / 11520.0).abs() < 1e-9, "59% of the link");
+        // POSITION/MATRIX fits too, with 2% of the link to spare.
+        let matrix = FlockSetup { format: Format::PositionMatrix, ..setup.clone() };
+        let m = FlockSession::assumed(&matrix, &receivers, 144.0).unwrap().budget(30.0, 115_200);
+        assert!(m.check().is_ok() && m.utilization() > 0.97, "{}", m.utilization());
         let streaming =
             FlockSession::assumed(&FlockSetup { mode: Mode::Stream, ..setup.clone() }, &receivers, 144.0).unwrap();
         assert_eq!(streaming.wire_fps(30.0), 100.0);
