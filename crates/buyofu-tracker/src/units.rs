@@ -81,8 +81,8 @@ pub fn rotation_of_unit_quat(q: Quat, tolerance: f32) -> Option<Quat> {
 pub fn rotation_of_orthonormal(m: Mat3, tolerance: f32) -> Option<Quat> {
     let gram = (m.transpose() * m - Mat3::IDENTITY).to_cols_array();
     let worst = gram.iter().fold(0.0f32, |a, e| a.max(e.abs()));
-    // `!(worst <= tolerance)` also refuses NaN.
-    if !(worst <= tolerance) || m.determinant() <= 0.0 {
+    // The fold's `max` skips NaN elements: a matrix that is not finite is refused here.
+    if !m.is_finite() || worst > tolerance || m.determinant() <= 0.0 {
         return None;
     }
     let q = Quat::from_mat3(&m).normalize();
@@ -143,6 +143,25 @@ mod tests {
             let (a, e, r) = (next(), next(), next());
             assert!(same_bits(quat_from_euler_deg_fast(a, e, r), quat_from_euler_deg(a, e, r)), "{a} {e} {r}");
         }
+    }
+
+    #[test]
+    fn rotation_checks_refuse_what_is_not_a_rotation() {
+        let q = quat_from_euler_deg(30.0, 20.0, 10.0);
+        let got = rotation_of_unit_quat(q * 1.004, 0.01).expect("within tolerance");
+        assert!((got.length() - 1.0).abs() < 1e-6 && got.dot(q) > 0.999_999);
+        assert!(rotation_of_unit_quat(q * 1.01, 0.01).is_none(), "squared length 1.0201");
+        assert!(rotation_of_unit_quat(Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0), 0.01).is_none());
+        let m = Mat3::from_quat(q);
+        assert!(rotation_of_orthonormal(m, 1e-5).is_some_and(|r| r.dot(q).abs() > 0.999_999));
+        assert!(rotation_of_orthonormal(-m, 1e-5).is_none(), "a reflection");
+        let mut skew = m;
+        skew.x_axis.y += 0.05;
+        assert!(rotation_of_orthonormal(skew, 0.02).is_none());
+        skew.x_axis.y = f32::NAN;
+        assert!(rotation_of_orthonormal(skew, 0.02).is_none());
+        // One step of 1/8192 on each of four elements: 4 steps on the squared length.
+        assert!((unit_tolerance(4, 1.0 / 8192.0) - 4.0 / 8192.0).abs() < 1e-7);
     }
 
     #[test]

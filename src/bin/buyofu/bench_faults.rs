@@ -19,6 +19,9 @@
 //!    is killed (SIGKILL) and restarted. Frames of the take a raw watcher saw but the
 //!    restarted daemon does not have are the loss (`worst_loss_ms` at 30 fps); frames the
 //!    `flush` reported but that are missing are `lost_after_flush`.
+//!
+//! Every run uses the Flock output record `--format` (default the daemon's); shorter runs
+//! for iterating: `--unplugs 0 --kills 0 --line-minutes 1`.
 
 use crate::client::{Client, ClientError};
 use anyhow::{bail, Context};
