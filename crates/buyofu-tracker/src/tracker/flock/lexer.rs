@@ -17,7 +17,9 @@ type Record = (usize, u8, Sample);
 ///
 /// Sensor index `i` is the `i`-th receiver in ascending FBB address. A frame is complete
 /// when the last receiver's record arrives; a record whose address is not above the
-/// previous one's closes the frame in progress early (its missing samples invalid).
+/// previous one's closes the frame in progress early (its missing samples invalid), and
+/// both records are refused: one of the two addresses may have been corrupted on the line
+/// (see [`FlockLexer::place`]).
 #[derive(Clone, Debug)]
 pub struct FlockLexer {
     layout: RecordLayout,
@@ -172,21 +174,39 @@ impl FlockLexer {
 
     /// The frame layer: places an accepted record, returning the frame it completes or
     /// closes.
+    ///
+    /// Within a frame the birds come in ascending address order, so an address not above
+    /// the previous record's means that the frame lost its end (a record of the last
+    /// receiver refused; in poll mode the frame is closed before the next poll instead) or
+    /// that an address byte was corrupted: this record's, filed under an earlier bird, or
+    /// the previous record's, filed under a later one. Either way a genuine record sits in
+    /// another bird's slot, a sample that no check of its values can catch, and the two
+    /// cases cannot be told apart: both records are refused (counted as rejected). (An
+    /// address corrupted into the last receiver's completes the frame at once; the
+    /// collision shows only in the next record, after the frame has gone out.)
     fn place(&mut self, (index, address, sample): Record) -> Option<Frame> {
-        let closed = match self.last {
-            Some(last) if address <= last => self.emit(),
-            _ => None,
-        };
+        if let Some(last) = self.last.filter(|&last| address <= last) {
+            let previous = self.index_of[last as usize & 0x7F] as usize;
+            if let Some(s) = previous.checked_sub(1).and_then(|i| self.frame.samples_mut().get_mut(i)) {
+                *s = Sample::default();
+            }
+            self.reject(self.rec_len);
+            self.reject(self.rec_len);
+            self.placed -= 1;
+            let closed = self.emit();
+            // `emit` leaves a frame with nothing placed as it is.
+            self.frame.clear();
+            self.last = None;
+            return closed;
+        }
         self.frame.samples_mut()[index] = sample;
         self.stats.saturated_samples += sample.saturated as u64;
         self.last = Some(address);
         self.placed += 1;
-        // A record that closed the previous frame is never the last receiver's (that one
-        // would have completed it), so at most one frame comes out per byte.
         if index + 1 == self.n {
             return self.emit();
         }
-        closed
+        None
     }
 
     fn emit(&mut self) -> Option<Frame> {
@@ -332,14 +352,51 @@ mod tests {
         bytes.extend(record(GROUP, &pose(1), 2));
         // The record of 3 is lost; the next frame begins.
         bytes.extend(record(GROUP, &pose(2), 1));
+        bytes.extend(record(GROUP, &pose(3), 2));
+        bytes.extend(record(GROUP, &pose(4), 3));
         let frames = feed(&mut lx, &bytes);
-        assert_eq!(frames.len(), 1);
-        assert_eq!(frames[0].samples().iter().map(|s| s.valid).collect::<Vec<_>>(), [true, true, false]);
-        // The third record is in the frame now in progress.
-        let rest = lx.finish_frame().unwrap();
-        assert_eq!(rest.samples().iter().map(|s| s.valid).collect::<Vec<_>>(), [true, false, false]);
+        // The frame closes without the record of 2, and the record that closed it is
+        // refused too: either address may be the corrupted one.
+        assert_eq!(frames.len(), 2);
+        assert_eq!(frames[0].samples().iter().map(|s| s.valid).collect::<Vec<_>>(), [true, false, false]);
+        assert_eq!(frames[0].samples()[0], sample_of(GROUP, &record(GROUP, &pose(0), 1)));
+        assert_eq!(frames[1].samples().iter().map(|s| s.valid).collect::<Vec<_>>(), [false, true, true]);
         assert!(lx.finish_frame().is_none());
         assert_eq!(lx.stats().frames, 2);
+        assert_eq!(lx.stats().rejected_records, 2);
+    }
+
+    /// A corrupted address byte files a genuine record under another bird: neither it nor
+    /// the record whose address it collides with is taken, whichever way it went.
+    #[test]
+    fn a_record_filed_under_another_address_is_refused() {
+        let receivers = [2u8, 3, 4, 5];
+        let frame = |k: usize, corrupt: Option<(usize, u8)>| {
+            let mut bytes = Vec::new();
+            for (i, &a) in receivers.iter().enumerate() {
+                let a = corrupt.filter(|&(at, _)| at == i).map_or(a, |(_, to)| to);
+                bytes.extend(record(GROUP, &pose(4 * k + i), a));
+            }
+            bytes
+        };
+        // Up: bird 3's record (index 1) says 4. Down: bird 4's record (index 2) says 2.
+        for (corrupt, wrong_slot) in [((1, 4u8), 2usize), ((2, 2), 0)] {
+            let mut lx = FlockLexer::new(GROUP, codec(), &receivers).unwrap();
+            let mut frames = Vec::new();
+            for k in 0..3 {
+                frames.extend(feed(&mut lx, &frame(k, (k == 1).then_some(corrupt))));
+                frames.extend(lx.finish_frame());
+            }
+            for f in &frames {
+                for (i, s) in f.samples().iter().enumerate().filter(|(_, s)| s.valid) {
+                    let k = (0..3).find(|&k| *s == sample_of(GROUP, &record(GROUP, &pose(4 * k + i), receivers[i])));
+                    assert!(k.is_some(), "{corrupt:?}: slot {i} holds another bird's sample (slot {wrong_slot})");
+                }
+            }
+            assert_eq!(lx.stats().rejected_records, 2, "{corrupt:?}");
+            let valid: usize = frames.iter().map(|f| f.valid_count()).sum();
+            assert_eq!(valid, 12 - 2, "{corrupt:?}: all but the corrupted record and the one it collided with");
+        }
     }
 
     #[test]
