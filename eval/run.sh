@@ -85,14 +85,14 @@ if [ -d "$data" ]; then
   done
   # Continuous (issue 12): each rotation's database session joined into one take, boundaries
   # detected, names searched as time ranges, IoU >= 0.5; reject distance chosen on the teachers.
-  echo "== Shorin-ryu, continuous takes (buyofu eval --continuous --choose: key and reject chosen on the teachers, IoU >= 0.5)"
+  echo "== Shorin-ryu, continuous takes (buyofu eval --continuous --choose --travel teachers --grid-travel 0,0.5,1: key, travel weight and reject chosen on the teachers, IoU >= 0.5)"
   : > "$tmp/cont"
   for rot in "1 2 3" "1 3 2" "2 3 1"; do
     set -- $rot
     echo "continuous: choosing for database session $3 on sessions $1 and $2 ..." >&2
     printf '%s\t%s,%s\t' "$3" "$1" "$2" >> "$tmp/cont"
-    "$bin" eval --continuous --choose --json --teacher "$tmp/shorin$1.tsv" --teacher "$tmp/shorin$2.tsv" \
-      --database "$tmp/shorin$3.tsv" 2>/dev/null >> "$tmp/cont"
+    "$bin" eval --continuous --choose --travel teachers --grid-travel 0,0.5,1 --json --teacher "$tmp/shorin$1.tsv" \
+      --teacher "$tmp/shorin$2.tsv" --database "$tmp/shorin$3.tsv" 2>/dev/null >> "$tmp/cont"
   done
   python3 - "$tmp/cont" <<'PY'
 import json, sys
@@ -105,6 +105,17 @@ for db, teachers, js in rows:
 mean = lambda k: sum(json.loads(js)["report"][k] for _, _, js in rows) / len(rows)
 print(f"{'mean':<13} {mean('recall'):>6.3f} {mean('precision'):>6.3f} {mean('map'):>6.3f}")
 PY
+  # Pre-cut clips through the range search (buyofu::eval::clips), key and travel weight chosen
+  # on the teacher sessions (each searched with the other as teachers).
+  echo "== Shorin-ryu, pre-cut clips through the range search (buyofu eval --clips --choose --travel teachers)"
+  for rot in "1 2 3" "1 3 2" "2 3 1"; do
+    set -- $rot
+    "$bin" eval --clips --choose --travel teachers --json --teacher "$tmp/shorin$1.tsv" --teacher "$tmp/shorin$2.tsv" \
+      --database "$tmp/shorin$3.tsv" 2>/dev/null | python3 -c "
+import json, sys
+o = json.load(sys.stdin)
+print(f\"db $3 teachers $1,$2  recall {o['report']['recall']:.3f} precision {o['report']['precision']:.3f}  {o['chosen']['key']}\")"
+  done
   echo "== Shorin-ryu, settings chosen per rotation on its teacher sessions only"
   python3 - "$tmp/chosen" <<'PY'
 import json, sys
@@ -136,5 +147,6 @@ for k in 1 2 3; do cp "$syn/a$((k - 1)).tsv" "$syn/actor$k.tsv"; done
 table "synthetic kata, paper key (n=5 m=5, right foot, hands)" $parts "$syn/actor" .tsv "${paper[@]}"
 table "synthetic kata, default key (n=8 m=9, both feet, hand+forearm; picked on Shorin-ryu)" $parts "$syn/actor" .tsv
 
-# Bandai Namco, pre-cut, leave-styles-out (issue 12), default key.
+# Bandai Namco, pre-cut, leave-styles-out (issue 12): default key, and --clips chosen on the
+# teacher styles.
 "$root/eval/bandai.sh"
