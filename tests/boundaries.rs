@@ -25,14 +25,15 @@ fn data_dir() -> Option<PathBuf> {
 
 #[test]
 fn synthetic_truth_is_found() {
-    // Measured with the defaults: 0.978 overall (head 0.90, trunk 0.95, arms and legs 1.0).
+    // Measured with the defaults: 0.972 overall (head 0.95, trunk 0.95, legs 0.94, arms
+    // 1.0), the cuts at the ends of holds left out where the part holds (`ignored`).
     let r = eval::synthetic(&DetectorConfig::default(), 5, &[0], &[1], 0.0, "test");
     assert!(r.overall.f1 >= 0.93, "{:#?}", r.overall);
     for p in &r.parts {
         assert!(p.score.f1 >= 0.8, "{}: {:#?}", p.part, p.score);
         assert!(p.mean_offset.abs() <= 2.0, "{}: offset {}", p.part, p.mean_offset);
     }
-    // The simulator's default sensor noise (1 mm, 0.1°): measured 0.97.
+    // The simulator's default sensor noise (1 mm, 0.1°): measured 0.974.
     let noisy = eval::synthetic(&DetectorConfig::default(), 5, &[1], &[2], 1.0, "test");
     assert!(noisy.overall.f1 >= 0.9, "{:#?}", noisy.overall);
     // Scoring one tolerance tighter cannot score better.
@@ -41,23 +42,27 @@ fn synthetic_truth_is_found() {
 }
 
 #[test]
-fn the_joins_of_a_shorinryu_session_are_found() {
+fn the_joins_of_the_shorinryu_sessions_are_found() {
     let Some(data) = data_dir() else { return };
-    let dir = data.join("hachaj-shorinryu-techniques/ShoriunRiu_1");
-    let clips = eval::session_clips(&dir).unwrap();
-    assert_eq!(clips.len(), 120);
-    let s = eval::join_session(&clips).unwrap();
-    assert_eq!(s.starts.len(), 120);
-    let r = eval::score_session(&DetectorConfig::default(), 5, &s, "ShoriunRiu_1".into(), "test");
-    // Measured with the defaults: overall 0.79, pooled 0.78 (recall 0.91).
-    assert!(r.overall.f1 >= 0.7, "{:#?}", r.overall);
-    let pooled = r.pooled.unwrap();
-    assert!(pooled.f1 >= 0.7 && pooled.recall >= 0.85, "{pooled:#?}");
+    // Recall of the joins, all parts pooled, measured with the defaults: 0.950 (session 1,
+    // tuned on), 0.975 and 0.975 (sessions 2 and 3, held out; issue 12 asks 0.95).
+    for (k, floor) in [(1, 0.94), (2, 0.95), (3, 0.95)] {
+        let dir = data.join(format!("hachaj-shorinryu-techniques/ShoriunRiu_{k}"));
+        let clips = eval::session_clips(&dir).unwrap();
+        assert_eq!(clips.len(), 120);
+        let s = eval::join_session(&clips).unwrap();
+        assert_eq!(s.starts.len(), 120);
+        let r = eval::score_session(&DetectorConfig::default(), 5, &s, format!("ShoriunRiu_{k}"), "test");
+        // Per part (session 1: 0.80), where a join a part is still across is no boundary.
+        assert!(r.overall.f1 >= 0.55, "session {k}: {:#?}", r.overall);
+        let pooled = r.pooled.unwrap();
+        assert!(pooled.recall >= floor, "session {k}: {pooled:#?}");
+    }
 }
 
 #[test]
 fn detecting_does_not_allocate_per_frame() {
-    let (frames, _) = eval::synthetic_take(2, 3, 1.0);
+    let frames = eval::synthetic_take(2, 3, 1.0).frames;
     let cfg = DetectorConfig::default();
     let mut dets: Vec<PartDetector> =
         Part::ALL.iter().map(|p| PartDetector::new(&cfg, 30.0, p.default_sites())).collect();

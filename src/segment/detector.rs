@@ -209,7 +209,71 @@ fn sanitized(cfg: &DetectorConfig) -> DetectorConfig {
         placement: pick(cfg.placement, d.placement).min(1.0),
         snap_to_body_rest: cfg.snap_to_body_rest,
         body_contrast: pick(cfg.body_contrast, d.body_contrast).max(1.0),
+        hold_ratio: pick(cfg.hold_ratio, d.hold_ratio).min(1.0),
     }
+}
+
+/// Boundaries found and not returned yet (internal indices, increasing), oldest first, in
+/// fixed memory. A frame adds at most one valley's [`Cuts`]; each `push` returns one.
+#[derive(Clone, Copy, Debug, Default)]
+struct Queue {
+    at: [u64; QUEUE],
+    len: usize,
+}
+
+/// Room in the [`Queue`]; also how many frames a boundary may wait in it at most.
+const QUEUE: usize = 8;
+
+impl Queue {
+    /// Adds `b` at the back; a full queue drops it (only a configuration that allows a
+    /// valley every frame can fill it).
+    fn push(&mut self, b: u64) {
+        if let Some(slot) = self.at.get_mut(self.len) {
+            *slot = b;
+            self.len += 1;
+        }
+    }
+
+    fn pop(&mut self) -> Option<u64> {
+        if self.len == 0 {
+            return None;
+        }
+        let b = self.at[0];
+        self.at.copy_within(1..self.len, 0);
+        self.len -= 1;
+        Some(b)
+    }
+}
+
+/// The boundaries of one valley, increasing: its placement point, and the ends of a long
+/// hold.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Cuts {
+    at: [u64; 3],
+    len: usize,
+}
+
+impl Cuts {
+    fn one(b: u64) -> Cuts {
+        Cuts { at: [b, 0, 0], len: 1 }
+    }
+
+    fn as_slice(&self) -> &[u64] {
+        &self.at[..self.len]
+    }
+}
+
+/// A valley waiting for the motion after it (the body did not slow down enough compared
+/// with the motion before it): `place`'s arguments, the body speed it needs, and the body's
+/// peak since.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Deferred {
+    at: u64,
+    min: f32,
+    from: u64,
+    to: u64,
+    need: f32,
+    peak: f32,
 }
 
 /// The swing being followed (hysteresis on the smoothed speed), at the judged frame.
@@ -247,8 +311,11 @@ pub struct PartDetector {
     last: u64,
     /// Where the current stretch of motion (smoothed speed above `still_speed`) began.
     active: Option<u64>,
-    /// Boundaries found by `finish`, returned one per call.
-    tail: [Option<u64>; 4],
+    /// A valley the body's motion after it may still confirm.
+    deferred: Option<Deferred>,
+    /// Boundaries found but not returned yet, oldest first: a hold cut at both ends gives
+    /// several at once, and `push` returns one per frame (`finish` one per call).
+    queue: Queue,
     last_speeds: (f32, f32),
     /// The raw whole-body speed of the last frame (what a follower reuses).
     last_body_raw: f32,
@@ -288,15 +355,17 @@ impl PartDetector {
             phase: None,
             last: 0,
             active: None,
-            tail: [None; 4],
+            deferred: None,
+            queue: Queue::default(),
             last_speeds: (0.0, 0.0),
             last_body_raw: 0.0,
         }
     }
 
-    /// FrameCounts a boundary can lag behind the newest frame (the bounded look-ahead).
+    /// Frames a boundary can lag behind the newest frame: the bounded look-ahead, plus the
+    /// few frames a boundary may wait when one valley gave several.
     pub fn lookahead(&self) -> u64 {
-        self.n.lookahead
+        self.n.lookahead + QUEUE as u64 - 1
     }
 
     /// FrameCounts the judged frame lags the newest (half the speed's baseline plus half the
@@ -322,7 +391,8 @@ impl PartDetector {
         self.phase = None;
         self.last = 0;
         self.active = None;
-        self.tail = [None; 4];
+        self.queue = Queue::default();
+        self.deferred = None;
     }
 
     /// The raw speeds (part, body) of frame `x` from the poses of `a` and `b` (a < b,
@@ -412,7 +482,8 @@ impl PartDetector {
         // take's start allows).
         let c = x.checked_sub((self.n.window / 2) as u64)?;
         let w = (x - c.saturating_sub((self.n.window / 2) as u64) + 1) as usize;
-        self.step(c, k, w).map(|b| self.seq0.saturating_add(b))
+        self.step(c, k, w);
+        self.queue.pop().map(|b| self.seq0.saturating_add(b))
     }
 
     /// End of the take: a boundary still pending, if any (the last frames, within the
@@ -427,7 +498,6 @@ impl PartDetector {
             // x − half to the newest frame; then every frame not judged yet.
             let first_speed = (newest + 1).saturating_sub(half);
             let first_judged = (newest + 1).saturating_sub(half + mid);
-            let mut found = 0;
             for x in first_speed..=newest {
                 let a = x.saturating_sub(half);
                 if a < newest {
@@ -441,22 +511,15 @@ impl PartDetector {
             for c in first_judged..=newest {
                 // Window [c − mid, newest]: what remains of it.
                 let w = (newest - c.saturating_sub(mid) + 1) as usize;
-                if let Some(b) = self.step(c, newest, w) {
-                    if let Some(slot) = self.tail.get_mut(found) {
-                        *slot = Some(b);
-                        found += 1;
-                    }
-                }
+                self.step(c, newest, w);
             }
         }
-        let b = self.tail[0].take()?;
-        self.tail.rotate_left(1);
-        Some(self.seq0.saturating_add(b))
+        self.queue.pop().map(|b| self.seq0.saturating_add(b))
     }
 
     /// Judges center frame `c` with the newest frame `newest` and a median over the last `w`
-    /// values; returns a boundary (internal index).
-    fn step(&mut self, c: u64, newest: u64, w: usize) -> Option<u64> {
+    /// values; queues the boundaries it finds (internal indices).
+    fn step(&mut self, c: u64, newest: u64, w: usize) {
         // With fewer values than w (take start), the median uses what there is.
         let sp = self.part_median.median_of_last(w);
         let sb = self.body_median.median_of_last(w);
@@ -495,9 +558,11 @@ impl PartDetector {
                 }
             }
         }
-        // Too long without a valley: a forced cut at the slowest point we can still name.
+        self.retry(sb, oldest, matches!(self.phase, Some(Phase::Down { .. })));
+        // Too long without a valley: a forced cut at the slowest point we can still name
+        // (once the queue is empty, so that no boundary waits long in it).
         let start = self.active.unwrap_or(c).max(self.last);
-        if c - start >= n.max_motion {
+        if c - start >= n.max_motion && self.queue.len == 0 {
             let from = oldest.max(self.last + n.min_motion).max(start + 1);
             let mut best = c;
             let mut best_v = f32::INFINITY;
@@ -511,28 +576,58 @@ impl PartDetector {
             self.phase = Some(Phase::Up { peak: sp });
             self.active = Some(best);
             self.last = best;
-            return Some(best);
+            self.deferred = None;
+            self.queue.push(best);
         }
-        None
     }
 
-    /// A valley confirmed at `c`, the speed having fallen to `min` at `at`: its boundary,
-    /// if it may lie here.
-    fn valley(&mut self, c: u64, oldest: u64, min: f32, at: u64) -> Option<u64> {
+    /// A valley confirmed at `c`, the speed having fallen to `min` at `at`: queues its
+    /// boundaries, if they may lie here.
+    fn valley(&mut self, c: u64, oldest: u64, min: f32, at: u64) {
+        self.deferred = None;
         let from = oldest.max(self.last + self.n.min_motion);
         if from >= c {
-            return None;
+            return;
         }
-        let b = self.place(at.max(from), min, from, c - 1)?;
-        self.last = b;
-        Some(b)
+        match self.place(at.max(from), min, from, c - 1, 0.0) {
+            Ok(cuts) => self.cut(cuts),
+            Err(d) => self.deferred = Some(d),
+        }
     }
 
-    /// The boundary of a valley of depth `min` at frame `at`, within `[from, to]`: the
+    fn cut(&mut self, cuts: Cuts) {
+        for &b in cuts.as_slice() {
+            self.queue.push(b);
+            self.last = b;
+        }
+    }
+
+    /// A valley the body did not slow down enough for, judged again at `c` (with the
+    /// body's smoothed speed `sb` there) now that the motion after it shows: it counts
+    /// once the body moves `body_contrast` times faster than in the valley, before the
+    /// part slows down again (`falling`), as long as its frames may still be named.
+    fn retry(&mut self, sb: f32, oldest: u64, falling: bool) {
+        let Some(mut d) = self.deferred.take() else { return };
+        let from = d.from.max(oldest);
+        if falling || from > d.to {
+            return;
+        }
+        d.peak = d.peak.max(sb);
+        if d.peak < d.need {
+            self.deferred = Some(d);
+            return;
+        }
+        if let Ok(cuts) = self.place(d.at.max(from), d.min, from, d.to, d.peak) {
+            self.cut(cuts);
+        }
+    }
+
+    /// The boundaries of a valley of depth `min` at frame `at`, within `[from, to]`: the
     /// valley's floor is the run of frames around `at` within `still_speed` of `min`; the
     /// boundary goes at `placement` of it, or into the whole-body rest within it whose
-    /// placement point lies nearest.
-    fn place(&self, at: u64, min: f32, from: u64, to: u64) -> Option<u64> {
+    /// placement point lies nearest; a long hold is cut at its ends too ([`Self::hold`]).
+    /// `None` when the body does not slow down enough (`body_contrast`).
+    fn place(&self, at: u64, min: f32, from: u64, to: u64, peak_after: f32) -> Result<Cuts, Deferred> {
         let at = at.clamp(from, to);
         let level = min + self.cfg.still_speed;
         let part = |x: u64| self.history.part[self.history.slot(x)];
@@ -548,13 +643,15 @@ impl PartDetector {
         let point = |a: u64, b: u64| (a + ((b - a) as f64 * frac).round() as u64).clamp(from, to);
         let target = point(a, b);
         if !self.cfg.snap_to_body_rest {
-            return Some(point(a, b));
+            return Ok(self.hold(target, from, to));
         }
-        // The body's slowest within the floor, and its fastest since the last boundary.
+        // The body's slowest within the floor, and its fastest since the last boundary
+        // (or after the valley, `peak_after`).
         let body_min = (a..=b).map(body).fold(f32::INFINITY, f32::min);
-        let body_peak = (from.min(a)..=to).map(body).fold(0.0, f32::max);
-        if body_peak < body_min * self.cfg.body_contrast {
-            return None;
+        let body_peak = (from.min(a)..=to).map(body).fold(peak_after, f32::max);
+        let need = body_min * self.cfg.body_contrast;
+        if body_peak < need {
+            return Err(Deferred { at, min, from, to, need, peak: 0.0 });
         }
         // Runs of whole-body rest (within `still_speed` of its slowest) in the floor; the
         // one whose placement point lies nearest the target wins.
@@ -575,7 +672,45 @@ impl PartDetector {
                 _ => {}
             }
         }
-        Some(best.map_or(target, |(p, _)| p))
+        Ok(self.hold(best.map_or(target, |(p, _)| p), from, to))
+    }
+
+    /// The cuts of a valley whose boundary goes at `p` (within `[from, to]`). The part
+    /// *holds* around `p` while its speed stays below [`DetectorConfig::hold_ratio`] of its
+    /// peak since the previous boundary (relative only: a small motion after a large one
+    /// is no hold unless it is slower than that); a hold lasting at least [`DetectorConfig::min_motion_s`] is a
+    /// posture held, a basic motion of its own, so it is cut where it begins and where it
+    /// ends as well: the motion before ends at its first frame and the next begins after
+    /// its last — where a clip that ends in a kime, or starts from a stance, is cut. `p`
+    /// keeps the middle convention (the paper's, the synthetic performer's) where both
+    /// halves are at least `min_motion_s` long; so is each cut after the one before.
+    fn hold(&self, p: u64, from: u64, to: u64) -> Cuts {
+        let ratio = self.cfg.hold_ratio;
+        if ratio <= 0.0 {
+            return Cuts::one(p);
+        }
+        let part = |x: u64| self.history.part[self.history.slot(x)];
+        let peak = (from..=p).map(part).fold(0.0, f32::max);
+        let held = ratio * peak;
+        let (mut a, mut b) = (p, p);
+        while a > from && part(a - 1) <= held {
+            a -= 1;
+        }
+        while b < to && part(b + 1) <= held {
+            b += 1;
+        }
+        let mm = self.n.min_motion;
+        if b + 1 - a < mm {
+            return Cuts::one(p);
+        }
+        let mut cuts = Cuts::default();
+        for x in [a, p, b] {
+            if x == p || x.abs_diff(p) >= mm {
+                cuts.at[cuts.len] = x;
+                cuts.len += 1;
+            }
+        }
+        cuts
     }
 }
 
@@ -633,6 +768,11 @@ mod tests {
         (frames, spans)
     }
 
+    /// The defaults with one boundary per hold (its middle), for tests of other steps.
+    fn middle_only() -> DetectorConfig {
+        DetectorConfig { hold_ratio: 0.0, ..DetectorConfig::default() }
+    }
+
     /// Runs a detector, checking the look-ahead bound and order on the way.
     fn run(cfg: &DetectorConfig, site: Site, frames: &[StdFrame]) -> Vec<u64> {
         let mut d = PartDetector::new(cfg, FPS, &[site]);
@@ -657,7 +797,7 @@ mod tests {
         let (a, b, c) = (Vec3::new(0.3, 0.0, 0.1), Vec3::new(0.7, 0.2, 0.3), Vec3::new(0.4, -0.3, 0.2));
         let (frames, spans) =
             trajectory(Site::RightFoot, &[(1.0, a), (1.0, b), (0.8, b), (0.7, c), (1.5, c), (1.0, a), (1.0, a)]);
-        let found = run(&DetectorConfig::default(), Site::RightFoot, &frames);
+        let found = run(&middle_only(), Site::RightFoot, &frames);
         // Two holds lie between moves: one boundary in each, near its middle.
         let holds: Vec<_> = spans[1..spans.len() - 1].iter().filter(|s| !s.2).collect();
         assert_eq!(found.len(), holds.len(), "{found:?} for holds {holds:?}");
@@ -670,6 +810,43 @@ mod tests {
                 assert!(found.iter().all(|b| !(s + 2..e.saturating_sub(2)).contains(b)), "{found:?} inside {s}..{e}");
             }
         }
+    }
+
+    #[test]
+    fn a_long_hold_is_cut_at_its_ends_and_in_its_middle() {
+        let (a, b, c) = (Vec3::new(0.3, 0.0, 0.1), Vec3::new(0.7, 0.2, 0.3), Vec3::new(0.4, -0.3, 0.2));
+        // Holds of 1 s (30 frames) and 0.4 s (12 frames) between moves of 0.8 s.
+        let (frames, spans) =
+            trajectory(Site::RightFoot, &[(1.0, a), (0.8, b), (1.0, b), (0.8, c), (0.4, c), (0.8, a), (1.0, a)]);
+        let found = run(&DetectorConfig::default(), Site::RightFoot, &frames);
+        let ((s, e, _), (s2, e2, _)) = (spans[2], spans[4]);
+        // The long hold: where it begins (the move before slowing under a tenth of its
+        // peak, a few frames early), its middle, and where it ends.
+        let long: Vec<u64> = found.iter().copied().filter(|&x| (s - 8..e + 8).contains(&x)).collect();
+        assert_eq!(long.len(), 3, "{found:?} for the hold {s}..{e}");
+        assert!(long[0] + 8 >= s && long[0] <= s + 3, "{long:?} for the hold {s}..{e}");
+        assert!(long[1].abs_diff((s + e) / 2) <= 2, "{long:?} for the hold {s}..{e}");
+        assert!(long[2] + 3 >= e && long[2] <= e + 8, "{long:?} for the hold {s}..{e}");
+        // The short one is too short for three motions of at least 0.3 s: its middle.
+        let short: Vec<u64> = found.iter().copied().filter(|&x| (s2 - 8..e2 + 8).contains(&x)).collect();
+        assert_eq!(short.len(), 1, "{found:?} for the hold {s2}..{e2}");
+        assert!(short[0].abs_diff((s2 + e2) / 2) <= 2, "{short:?} for the hold {s2}..{e2}");
+        assert_eq!(found.len(), 4, "{found:?}");
+    }
+
+    #[test]
+    fn a_pause_before_a_faster_strike_counts() {
+        // The hand draws back slowly, stops, and strikes fast, while the head drifts at
+        // 0.3 m/s throughout: at the pause the body is not much slower than during the
+        // draw (0.3 against its peak of 0.6 m/s), but far slower than during the strike.
+        let (a, b, c) = (Vec3::new(0.3, -0.2, 0.3), Vec3::new(0.0, -0.2, 0.3), Vec3::new(0.6, -0.2, 0.5));
+        let (mut frames, spans) = trajectory(Site::RightHand, &[(0.5, a), (1.0, b), (0.3, c), (0.5, c)]);
+        for (k, f) in frames.iter_mut().enumerate() {
+            f.samples[Site::Head as usize].pos = Vec3::new(0.3 * k as f32 / FPS, 0.0, 0.6);
+        }
+        let found = run(&middle_only(), Site::RightHand, &frames);
+        let pause = spans[2].0;
+        assert!(found.iter().any(|&x| x.abs_diff(pause) <= 3), "{found:?}: no cut near the pause at {pause}");
     }
 
     #[test]
@@ -692,7 +869,7 @@ mod tests {
         for _ in 0..30 {
             frames.push(frame(Site::Head, Vec3::new(0.0, 0.0, 0.6), turn(0.0)));
         }
-        let found = run(&DetectorConfig::default(), Site::Head, &frames);
+        let found = run(&middle_only(), Site::Head, &frames);
         assert_eq!(found.len(), 1, "{found:?}");
         assert!((50..74).contains(&found[0]), "{found:?}");
     }
@@ -779,7 +956,7 @@ mod tests {
     fn a_hold_longer_than_the_look_ahead_is_cut_within_it() {
         let (a, b) = (Vec3::new(0.3, 0.0, 0.1), Vec3::new(0.7, 0.2, 0.3));
         let (frames, spans) = trajectory(Site::RightFoot, &[(0.5, a), (1.0, b), (8.0, b), (1.0, a), (0.5, a)]);
-        let cfg = DetectorConfig { lookahead_s: 2.0, ..DetectorConfig::default() };
+        let cfg = DetectorConfig { lookahead_s: 2.0, ..middle_only() };
         let found = run(&cfg, Site::RightFoot, &frames);
         assert_eq!(found.len(), 1, "{found:?}");
         let (s, e, _) = spans[2];
@@ -795,7 +972,7 @@ mod tests {
             Site::RightFoot,
             &[(0.5, Vec3::ZERO), (1.0, Vec3::X), (1.0, Vec3::X), (1.0, Vec3::ZERO), (0.5, Vec3::ZERO)],
         );
-        let mut d = PartDetector::new(&DetectorConfig::default(), FPS, &[Site::RightFoot]);
+        let mut d = PartDetector::new(&middle_only(), FPS, &[Site::RightFoot]);
         let mut found = Vec::new();
         for (i, f) in frames.iter().enumerate() {
             found.extend(d.push(1000 + i as u64, f));

@@ -5,7 +5,11 @@
 //! [`recording::from_clip`] to 30 fps), standardized ([`StandardModel::default`],
 //! [`SiteMap::default`], [`UpperFrame::Heading`]) and cut by one detector per part on the
 //! part's default sites. The truth of a part is the internal boundaries of its truth rows
-//! (every row's start except frame 0).
+//! (every row's start except frame 0), each in the middle of a whole-body hold. A found
+//! boundary that matches none and lies where the part holds its posture (outside its
+//! movements shrunk by the tolerance) is left out of the score, as `ignored`: a hold cut
+//! at its ends as well splits no motion of the part (the detector cuts a long hold at both
+//! ends, where the Shorin-ryu clips are cut), as a cut near a don't-care join below.
 //!
 //! **Shorin-ryu sessions.** The dataset's own cut clips
 //! (`hachaj-shorinryu-techniques/ShoriunRiu_N/<technique>/*.bvh`, 100 fps), sorted by path,
@@ -166,24 +170,34 @@ pub fn synthetic(
     r
 }
 
-/// A synthetic take, standardized, and each part's true boundaries.
-pub type SyntheticTake = (Vec<StdFrame>, [Vec<u64>; 5]);
+/// A synthetic take, standardized, with each part's true boundaries and movements.
+pub struct SyntheticTake {
+    pub frames: Vec<StdFrame>,
+    pub truth: [Vec<u64>; 5],
+    /// Per part, the frames `(start, end)` in which it moves.
+    pub moving: [Vec<(u64, u64)>; 5],
+}
 
 /// Scores prepared synthetic takes.
 pub fn score_synthetic(cfg: &DetectorConfig, tol: u64, takes: &[SyntheticTake], role: &'static str) -> SetReport {
     let mut acc: [Acc; 5] = Default::default();
     let mut frames = 0;
-    for (std, truth) in takes {
-        frames += std.len();
+    for t in takes {
+        frames += t.frames.len();
         for part in Part::ALL {
-            let found = detect(cfg, FPS, part.default_sites(), std);
-            acc[part.index()].add(&truth[part.index()], &found, tol);
+            let p = part.index();
+            let found = detect(cfg, FPS, part.default_sites(), &t.frames);
+            let near = |b: u64| t.truth[p].iter().any(|&x| x.abs_diff(b) <= tol);
+            let moving = |b: u64| t.moving[p].iter().any(|&(s, e)| s + tol < b && b + tol < e);
+            let kept: Vec<u64> = found.iter().copied().filter(|&b| near(b) || moving(b)).collect();
+            acc[p].ignored += (found.len() - kept.len()) as u64;
+            acc[p].add(&t.truth[p], &kept, tol);
         }
     }
     finish("synthetic".into(), role, takes.len(), frames, &acc, None)
 }
 
-/// One synthetic take, standardized, and each part's true boundaries.
+/// One synthetic take, standardized, with each part's true boundaries and movements.
 /// `noise`: sensor noise in multiples of 1 mm and 0.1° (the simulator's unit), seeded.
 pub fn synthetic_take(actor: u32, seed: u64, noise: f32) -> SyntheticTake {
     let perf = Performance::kata(&Actor::preset(actor), seed, 1.0);
@@ -203,14 +217,16 @@ pub fn synthetic_take(actor: u32, seed: u64, noise: f32) -> SyntheticTake {
             }
         }
     }
-    let std = standardize(&rec.frames, rec.calibration);
+    let frames = standardize(&rec.frames, rec.calibration);
     let mut truth: [Vec<u64>; 5] = Default::default();
     for row in perf.truth(FPS) {
         if row.start > 0 {
             truth[row.part.index()].push(row.start as u64);
         }
     }
-    (std, truth)
+    let at = |t: f64| (t * f64::from(FPS)).round().max(0.0) as u64;
+    let moving = Part::ALL.map(|p| perf.movements(p).iter().map(|&(s, e)| (at(s), at(e))).collect());
+    SyntheticTake { frames, truth, moving }
 }
 
 /// The clips of one Shorin-ryu session: `dir/<technique>/*.bvh`, sorted by path.

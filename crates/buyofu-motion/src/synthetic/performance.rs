@@ -371,6 +371,12 @@ impl Performance {
         holds
     }
 
+    /// Take-time windows (start, end) in which `part` moves, in time order: between them
+    /// the part holds its posture.
+    pub fn movements(&self, part: Part) -> Vec<(f64, f64)> {
+        self.transitions(part).iter().map(|t| (t.start, t.end)).collect()
+    }
+
     /// The transitions of one part over the take, in time order.
     fn transitions(&self, part: Part) -> Vec<Transition> {
         let p = part.index();
