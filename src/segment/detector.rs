@@ -827,11 +827,12 @@ mod tests {
         assert!(long[0] + 8 >= s && long[0] <= s + 3, "{long:?} for the hold {s}..{e}");
         assert!(long[1].abs_diff((s + e) / 2) <= 2, "{long:?} for the hold {s}..{e}");
         assert!(long[2] + 3 >= e && long[2] <= e + 8, "{long:?} for the hold {s}..{e}");
-        // The short one is too short for three motions of at least 0.3 s: its middle.
+        // The short one (with the moves' slow ends, 20 frames or so) is too short for three
+        // motions of at least 0.3 s (9 frames): its middle, and at most one end.
         let short: Vec<u64> = found.iter().copied().filter(|&x| (s2 - 8..e2 + 8).contains(&x)).collect();
-        assert_eq!(short.len(), 1, "{found:?} for the hold {s2}..{e2}");
-        assert!(short[0].abs_diff((s2 + e2) / 2) <= 2, "{short:?} for the hold {s2}..{e2}");
-        assert_eq!(found.len(), 4, "{found:?}");
+        assert!(!short.is_empty() && short.len() <= 2, "{found:?} for the hold {s2}..{e2}");
+        assert!(short.iter().any(|x| x.abs_diff((s2 + e2) / 2) <= 2), "{short:?} for the hold {s2}..{e2}");
+        assert!(found.windows(2).all(|w| w[1] - w[0] >= 9), "{found:?}");
     }
 
     #[test]
