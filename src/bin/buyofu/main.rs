@@ -8,6 +8,7 @@ mod client;
 mod demo;
 mod eval;
 mod export;
+mod folds;
 mod inspect;
 mod monitor;
 mod offline;
@@ -98,12 +99,14 @@ enum Command {
     /// The motion words of the teacher names, with counts (query socket, or --db offline).
     Words(words::WordsArgs),
     /// The paper's Table 1: search every name of a database with a teacher dictionary.
-    Eval(eval::Args),
+    Eval(Box<eval::Args>),
     /// Benchmarks, reported as ratios to a baseline measured in the same run.
     #[command(subcommand)]
     Bench(bench::Bench),
     /// Boundary F1 of the motion detector on synthetic truth and joined Shorin-ryu clips.
     EvalBoundaries(boundaries::Args),
+    /// Leave-styles-out label files of a styled dataset (Bandai Namco's), for `eval`.
+    EvalFolds(folds::Args),
 }
 
 #[derive(clap::Args)]
@@ -207,9 +210,10 @@ fn run(command: Command, s: &SocketArgs) -> anyhow::Result<ExitCode> {
             Some(_) => words::words(a),
             None => online::words(a.json, s),
         },
-        Command::Eval(a) => eval::run(a),
+        Command::Eval(a) => eval::run(*a),
         Command::Bench(b) => bench::run(b),
         Command::EvalBoundaries(a) => boundaries::run(a),
+        Command::EvalFolds(a) => folds::run(a),
     }
 }
 
