@@ -155,8 +155,9 @@ fn range_search_finds_named_ranges_in_another_take_online_and_offline_alike() {
     let db = rig.db.to_str().unwrap().to_string();
     let config = rig.config.to_str().unwrap().to_string();
     let offline = |extra: &[&str]| -> Value {
-        let mut args =
-            vec!["--config", &config, "search", "--db", &db, "Age Uke", "--mode", "ranges", "--limit", "1000", "--json"];
+        let mut args = vec![
+            "--config", &config, "search", "--db", &db, "Age Uke", "--mode", "ranges", "--limit", "1000", "--json",
+        ];
         args.extend(extra);
         let out = Command::new(env!("CARGO_BIN_EXE_buyofu"))
             .args(&args)
