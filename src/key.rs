@@ -198,6 +198,17 @@ fn lerp_angle(a: f32, b: f32, t: f32) -> f32 {
     wrap(a + d * t)
 }
 
+/// The valid sample of frames `a..=b` nearest to frame `i` (the earlier of two equally
+/// near): how keys and travel bridge an invalid sample.
+pub fn nearest_valid(get: impl Fn(u64) -> StdSample, i: u64, a: u64, b: u64) -> Option<StdSample> {
+    (0..=(b - a))
+        .flat_map(|d| [i.checked_sub(d), i.checked_add(d)])
+        .flatten()
+        .filter(|&j| j >= a && j <= b)
+        .map(get)
+        .find(|s| s.valid)
+}
+
 /// Resamples one site over frames `a..=b` to `n` points per element, appending
 /// `6n` values (X's n, then Y's, …, Rz's) to `values`. `get(i)` gives the site's sample of
 /// frame `i`; invalid samples are bridged from the nearest valid frame.
@@ -209,15 +220,7 @@ pub fn resample(
     site: Site,
     values: &mut Vec<f32>,
 ) -> Result<(), KeyError> {
-    let valid_near = |i: u64| -> Option<[f32; ELEMENTS]> {
-        (0..=(b - a))
-            .flat_map(|d| [i.checked_sub(d), i.checked_add(d)])
-            .flatten()
-            .filter(|&j| j >= a && j <= b)
-            .map(&get)
-            .find(|s| s.valid)
-            .map(|s| elements(&s))
-    };
+    let valid_near = |i: u64| nearest_valid(&get, i, a, b).map(|s| elements(&s));
     let base = values.len();
     values.resize(base + ELEMENTS * n, 0.0);
     for k in 0..n {

@@ -12,6 +12,7 @@
 //!
 //! [`StdFrame::root`]: crate::standardize::StdFrame::root
 
+use crate::key::nearest_valid;
 use crate::standardize::StdSample;
 use std::f32::consts::{PI, TAU};
 
@@ -44,14 +45,7 @@ impl Travel {
         if b <= a || n < 2 || fps.is_nan() || fps <= 0.0 {
             return None;
         }
-        let near = |i: u64| -> Option<StdSample> {
-            (0..=(b - a))
-                .flat_map(|d| [i.checked_sub(d), i.checked_add(d)])
-                .flatten()
-                .filter(|&j| j >= a && j <= b)
-                .map(&get)
-                .find(|s| s.valid)
-        };
+        let near = |i: u64| nearest_valid(&get, i, a, b);
         let at = |k: usize| a + ((k as f64 * (b - a) as f64 / (n - 1) as f64).round() as u64);
         let first = near(a)?;
         let yaw0 = heading(&first);
