@@ -13,7 +13,7 @@ use super::continuous::{key_text, keyer_of, read_rows, row_frames, score_hits, C
 use crate::name::Name;
 use crate::pipeline::PipelineConfig;
 use crate::range::Standardized;
-use crate::search::ranges::{Exemplar, RangeHit, RangeSearch};
+use crate::search::ranges::{BodyKey, BodyKeyer, Exemplar, RangeHit, RangeSearch};
 use crate::site::SiteMap;
 use crate::standardize::{StandardModel, UpperFrame};
 use std::path::{Path, PathBuf};
@@ -39,44 +39,57 @@ fn load(path: &Path, upper: UpperFrame, model: &StandardModel) -> Result<Vec<Cli
     Ok(out)
 }
 
-/// Table 1 of `database`'s clips against `teachers`' under `cfg`.
+/// A clip keyed whole under one setting (`key` None: it cannot be keyed there).
+struct Keyed<'a> {
+    name: &'a str,
+    key: Option<BodyKey>,
+    frames: u64,
+}
+
+/// Every clip of `files` keyed once under `keyer`.
+fn key_files<'a>(files: &[&'a [Clip]], keyer: &BodyKeyer) -> Vec<Vec<Keyed<'a>>> {
+    let one = |c: &'a Clip| {
+        let frames = c.frames.len() as u64;
+        Keyed { name: &c.name, key: keyer.key(&c.frames, 0, frames), frames }
+    };
+    files.iter().map(|f| f.iter().map(one).collect()).collect()
+}
+
+/// Table 1 of `database`'s keyed clips against `teachers`' (keyed by `keyer`, from `cfg`).
 fn table(
-    teachers: &[&[Clip]],
-    database: &[&[Clip]],
+    keyer: &BodyKeyer,
+    teachers: &[&[Keyed<'_>]],
+    database: &[&[Keyed<'_>]],
     cfg: &PipelineConfig,
-    model: &StandardModel,
 ) -> Result<ContinuousReport, ContinuousError> {
-    let keyer = keyer_of(cfg, model)?;
-    let whole = |c: &Clip| keyer.key(&c.frames, 0, c.frames.len() as u64);
     let exemplars = teachers
         .iter()
         .flat_map(|t| t.iter())
-        .filter_map(|c| Some(Exemplar::new(c.name.clone(), whole(c)?, c.frames.len() as u64)))
+        .filter_map(|c| Some(Exemplar::new(c.name.to_string(), c.key.clone()?, c.frames)))
         .collect();
-    let mut search = RangeSearch::new(exemplars, &keyer);
+    let mut search = RangeSearch::new(exemplars, keyer);
     if search.exemplars().is_empty() {
         return Err(ContinuousError::Setup("the teacher files give no motion to compare with".into()));
     }
     search.length_ratio = f32::INFINITY;
     let (mut hits, mut truth, mut end) = (Vec::new(), Vec::new(), 0u64);
     for c in database.iter().flat_map(|d| d.iter()) {
-        let n = c.frames.len() as u64;
         // Clips laid end to end, so that each is its own range of one virtual take.
-        let t = Truth { name: c.name.clone(), start: end, end: end + n };
-        if let Some((e, distance)) = whole(c).and_then(|k| search.nearest(&k, n)) {
+        let t = Truth { name: c.name.to_string(), start: end, end: end + c.frames };
+        if let Some((e, distance)) = c.key.as_ref().and_then(|k| search.nearest(k, c.frames)) {
             let name = search.exemplars()[e].name.clone();
             let ok = name == t.name;
             hits.push((RangeHit { start: t.start, end: t.end, name, distance, spans: 1 }, ok));
         }
         truth.push(t);
-        end += n;
+        end += c.frames;
     }
     let mut r = score_hits(hits, &truth, 1.0);
     (r.takes, r.frames, r.key) = (database.len(), end, key_text(cfg));
     Ok(r)
 }
 
-fn slices(v: &[Vec<Clip>]) -> Vec<&[Clip]> {
+fn slices<T>(v: &[Vec<T>]) -> Vec<&[T]> {
     v.iter().map(Vec::as_slice).collect()
 }
 
@@ -96,7 +109,9 @@ pub fn evaluate(
         progress(p, clips.len());
         d.push(clips);
     }
-    table(&slices(&t), &slices(&d), cfg, model)
+    let keyer = keyer_of(cfg, model)?;
+    let (t, d) = (key_files(&slices(&t), &keyer), key_files(&slices(&d), &keyer));
+    table(&keyer, &slices(&t), &slices(&d), cfg)
 }
 
 /// One candidate of [`choose`]: its key setting and its score on the teacher files.
@@ -129,11 +144,14 @@ pub fn choose(
             loaded.push((cfg.upper_frame, files));
         }
         let files = &loaded.iter().find(|(u, _)| *u == cfg.upper_frame).expect("loaded above").1;
+        // Each file keyed once for this setting, then searched with the others.
+        let keyer = keyer_of(cfg, model)?;
+        let keyed = key_files(&slices(files), &keyer);
         let mut sum = 0.0;
-        for (i, held) in files.iter().enumerate() {
-            let others: Vec<&[Clip]> =
-                files.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, t)| t.as_slice()).collect();
-            let r = table(&others, &[held.as_slice()], cfg, model)?;
+        for (i, held) in keyed.iter().enumerate() {
+            let others: Vec<&[Keyed<'_>]> =
+                keyed.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, t)| t.as_slice()).collect();
+            let r = table(&keyer, &others, &[held.as_slice()], cfg)?;
             sum += (r.recall + r.precision) / 2.0;
         }
         let line = Candidate { key: key_text(cfg), score: sum / files.len() as f64 };
