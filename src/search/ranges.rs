@@ -71,19 +71,18 @@ pub fn cut_points(mut boundaries: Vec<u64>, len: u64, grid: u64) -> Vec<u64> {
     cuts
 }
 
-/// A teacher motion: its name, its body key (parts in [`Part::ALL`] order), its travel
-/// when travel is weighed, and its length.
+/// A teacher motion: its name, its body key (parts in [`Part::ALL`] order, and its travel
+/// when travel is weighed) and its length.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Exemplar {
     pub name: String,
-    pub levels: Vec<u8>,
-    pub travel: Option<Travel>,
+    pub key: BodyKey,
     pub frames: u64,
 }
 
 impl Exemplar {
     pub fn new(name: String, key: BodyKey, frames: u64) -> Exemplar {
-        Exemplar { name, levels: key.levels, travel: key.travel, frames }
+        Exemplar { name, key, frames }
     }
 }
 
@@ -197,7 +196,7 @@ impl RangeSearch {
 
     /// What travel adds to the distance of `key` to teacher `e`.
     fn travel_term(&self, key: &BodyKey, e: &Exemplar) -> f32 {
-        match (&key.travel, &e.travel) {
+        match (&key.travel, &e.key.travel) {
             (Some(a), Some(b)) if self.travel > 0.0 => self.travel * a.distance(b).unwrap_or(0.0),
             _ => 0.0,
         }
@@ -222,7 +221,7 @@ impl RangeSearch {
         let mut best: Option<(f32, usize)> = None;
         for &i in &self.by_len[lo..hi] {
             let e = &self.exemplars[i];
-            if e.levels.len() != n {
+            if e.key.levels.len() != n {
                 continue;
             }
             let t = self.travel_term(key, e);
@@ -232,7 +231,7 @@ impl RangeSearch {
                 Some((d, _)) if d < t => continue,
                 Some((d, _)) => ((d - t) as f64 * n as f64).ceil() as u32 + 1,
             };
-            if let Some(sum) = self.sum_within(&key.levels, &e.levels, bound) {
+            if let Some(sum) = self.sum_within(&key.levels, &e.key.levels, bound) {
                 let d = Self::total(sum, n, t);
                 if best.is_none_or(|b| d.total_cmp(&b.0).then(i.cmp(&b.1)).is_lt()) {
                     best = Some((d, i));
@@ -248,12 +247,12 @@ impl RangeSearch {
         self.exemplars
             .iter()
             .enumerate()
-            .filter(|(_, e)| e.levels.len() == key.levels.len() && self.fits(frames, e.frames))
+            .filter(|(_, e)| e.key.levels.len() == key.levels.len() && self.fits(frames, e.frames))
             .map(|(i, e)| {
                 let sum: u32 = key
                     .levels
                     .iter()
-                    .zip(&e.levels)
+                    .zip(&e.key.levels)
                     .zip(&self.angles)
                     .map(|((&x, &y), &a)| level_distance(x, y, a, self.m) as u32)
                     .sum();
@@ -512,7 +511,7 @@ mod tests {
             keyer.travel = weight;
             let ex: Vec<Exemplar> = teachers
                 .into_iter()
-                .map(|(levels, frames, t)| Exemplar { name: String::new(), levels, travel: Some(travel(&t)), frames })
+                .map(|(levels, frames, t)| Exemplar::new(String::new(), BodyKey { levels, travel: Some(travel(&t)) }, frames))
                 .collect();
             let s = RangeSearch::new(ex, &keyer);
             let key = BodyKey { levels: key, travel: Some(travel(&moved)) };
@@ -525,11 +524,12 @@ mod tests {
         // Equal keys: a walk forward and a walk backward look alike body-relative.
         let mut keyer = BodyKeyer::new(KeyParams::new(2, 5).unwrap(), PartSites::default(), Ranges::default());
         let len = keyer.angles().len();
-        let ex = |name: &str, v: f32| Exemplar {
-            name: name.into(),
-            levels: vec![1; len],
-            travel: Some(travel(&[v, v, 0.0, 0.0, 0.0, 0.0])),
-            frames: 30,
+        let ex = |name: &str, v: f32| {
+            Exemplar::new(
+                name.into(),
+                BodyKey { levels: vec![1; len], travel: Some(travel(&[v, v, 0.0, 0.0, 0.0, 0.0])) },
+                30,
+            )
         };
         let back = BodyKey { levels: vec![1; len], travel: Some(travel(&[-0.5, -1.0, 0.0, 0.0, 0.0, 0.0])) };
         let s = RangeSearch::new(vec![ex("forward", 1.0), ex("backward", -1.0)], &keyer);
@@ -547,7 +547,7 @@ mod tests {
         let keyer = BodyKeyer::new(KeyParams::new(2, 5).unwrap(), PartSites::default(), Ranges::default());
         let len = keyer.angles().len();
         let ex =
-            |name: &str, level: u8| Exemplar { name: name.into(), levels: vec![level; len], travel: None, frames: 30 };
+            |name: &str, level: u8| Exemplar::new(name.into(), BodyKey { levels: vec![level; len], travel: None }, 30);
         let s = RangeSearch::new(vec![ex("A", 0), ex("B", 2)], &keyer);
         // The take: A over 0..30 cut in two (0, 14, 30), then B over 30..60.
         let cuts = [0, 14, 30, 60];

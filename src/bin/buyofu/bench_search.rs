@@ -466,7 +466,7 @@ fn ranges_bench(rng: &mut SmallRng, data: &Data, names: &[Name], bad: &mut Misma
         .map(|c| {
             let (_, start, end) = data.takes[5 * c];
             let levels = (0..5).flat_map(|p| data.key(5 * c + p).iter().copied()).collect();
-            Exemplar { name: String::new(), levels, travel: None, frames: end - start }
+            Exemplar::new(String::new(), BodyKey { levels, travel: None }, end - start)
         })
         .collect();
     let search = RangeSearch::new(teachers, &keyer);
