@@ -8,36 +8,15 @@
 //! [`ContinuousReport`] form: every clip is retrieved once, correct when its nearest
 //! teacher carries its name).
 
-use super::continuous::Truth;
-use super::continuous::{key_text, keyer_of, read_rows, row_frames, score_hits, ContinuousError, ContinuousReport};
-use crate::name::Name;
+use super::continuous::{key_text, keyer_of, load, score_hits, Clip, ContinuousError, ContinuousReport, Truth};
 use crate::pipeline::PipelineConfig;
-use crate::range::Standardized;
 use crate::search::ranges::{BodyKey, BodyKeyer, Exemplar, RangeHit, RangeSearch};
-use crate::site::SiteMap;
 use crate::standardize::{StandardModel, UpperFrame};
 use std::path::{Path, PathBuf};
 
 /// The travel weights `--travel teachers` tries by default: none (the keys alone), then
 /// doubling from a quarter of a level per m/s.
 pub const DEFAULT_TRAVEL_GRID: &str = "0,0.25,0.5,1,2,4";
-
-/// One clip of a label file, standardized (what every key setting is computed from).
-struct Clip {
-    name: String,
-    frames: Standardized,
-}
-
-/// The clips of a label file's whole-body rows.
-fn load(path: &Path, upper: UpperFrame, model: &StandardModel) -> Result<Vec<Clip>, ContinuousError> {
-    let mut out = Vec::new();
-    for r in read_rows(path)? {
-        let rec = row_frames(&r)?;
-        let frames = Standardized::of_frames(&rec.frames, rec.calibration, &SiteMap::default(), upper, model);
-        out.push(Clip { name: Name::canonical(&r.name), frames });
-    }
-    Ok(out)
-}
 
 /// A clip keyed whole under one setting (`key` None: it cannot be keyed there).
 struct Keyed<'a> {

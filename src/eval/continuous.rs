@@ -21,8 +21,7 @@ use crate::recording::{self, RecordingError};
 use crate::search::ranges::{self, BodyKeyer, Exemplar, RangeHit, RangeSearch};
 pub use crate::search::ranges::{Windows, CLUSTER_TOL};
 use crate::site::SiteMap;
-use crate::standardize::Calibration;
-use crate::standardize::StandardModel;
+use crate::standardize::{Calibration, StandardModel, UpperFrame};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -81,7 +80,7 @@ pub struct Truth {
     pub end: u64,
 }
 
-pub(super) fn read_rows(path: &Path) -> Result<Vec<LabelRow>, ContinuousError> {
+fn read_rows(path: &Path) -> Result<Vec<LabelRow>, ContinuousError> {
     let rows = labels::read(path)?;
     let whole: Vec<LabelRow> = rows.into_iter().filter(|r| r.part.is_none()).collect();
     if whole.is_empty() {
@@ -91,7 +90,7 @@ pub(super) fn read_rows(path: &Path) -> Result<Vec<LabelRow>, ContinuousError> {
 }
 
 /// One row's recording at [`FPS`], cut to its range.
-pub(super) fn row_frames(r: &LabelRow) -> Result<recording::Recording, ContinuousError> {
+fn row_frames(r: &LabelRow) -> Result<recording::Recording, ContinuousError> {
     let mut rec = recording::load(&r.file, r.skeleton.as_deref(), r.fps, FPS)?;
     if let Some((a, b)) = r.range {
         let (a, b) = (rec.frame_of(a) as usize, (rec.frame_of(b) as usize).min(rec.frames.len()));
@@ -109,15 +108,29 @@ pub fn exemplars(
 ) -> Result<Vec<Exemplar>, ContinuousError> {
     let mut out = Vec::new();
     for t in teachers {
-        for r in read_rows(t)? {
-            let rec = row_frames(&r)?;
-            let n = rec.frames.len() as u64;
-            let std =
-                Standardized::of_frames(&rec.frames, rec.calibration, &SiteMap::default(), cfg.upper_frame, model);
-            if let Some(key) = keyer.key(&std, 0, n) {
-                out.push(Exemplar::new(Name::canonical(&r.name), key, n));
+        for c in load(t, cfg.upper_frame, model)? {
+            let n = c.frames.len() as u64;
+            if let Some(key) = keyer.key(&c.frames, 0, n) {
+                out.push(Exemplar::new(c.name, key, n));
             }
         }
+    }
+    Ok(out)
+}
+
+/// One clip of a label file, standardized (what every key setting is computed from).
+pub(super) struct Clip {
+    pub(super) name: String,
+    pub(super) frames: Standardized,
+}
+
+/// The clips of a label file's whole-body rows.
+pub(super) fn load(path: &Path, upper: UpperFrame, model: &StandardModel) -> Result<Vec<Clip>, ContinuousError> {
+    let mut out = Vec::new();
+    for r in read_rows(path)? {
+        let rec = row_frames(&r)?;
+        let frames = Standardized::of_frames(&rec.frames, rec.calibration, &SiteMap::default(), upper, model);
+        out.push(Clip { name: Name::canonical(&r.name), frames });
     }
     Ok(out)
 }
