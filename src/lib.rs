@@ -21,7 +21,8 @@
 //! - [`part`]: the five parts and their representative sites (method step 3).
 //! - [`segment`]: method step 4, the online boundary detector and its evaluation.
 //! - [`key`]: method step 5, keys of `6n` letters per site; [`travel`]: beside them, where
-//!   the body goes (the keys are body-relative).
+//!   the body goes (the keys are body-relative); [`poses`]: the key sites' samples
+//!   unquantized, what the range search may compare instead of the keys.
 //! - [`pipeline`]: raw frames → standardized → boundaries → keyed basic motions.
 //! - [`ingest`]: one take into the store, raw first: the one engine of live capture and import.
 //! - [`store`]: the sled database: takes, raw frame blocks, basic motions, names, dictionary.
@@ -55,6 +56,7 @@ pub mod link;
 pub mod name;
 pub mod pattern;
 pub mod pipeline;
+pub mod poses;
 pub mod range;
 pub mod recording;
 pub mod rekey;

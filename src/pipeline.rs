@@ -22,6 +22,7 @@
 use crate::frame::Frame;
 use crate::key::{self, Key, KeyError, KeyParams, Ranges};
 use crate::part::Part;
+use crate::poses::Compare;
 use crate::segment::{BoundaryMode, DetectorConfig, PartDetector};
 use crate::site::{Site, SiteMap};
 use crate::standardize::{Calibration, StandardModel, Standardizer, StdFrame, StdSample, UpperFrame};
@@ -30,6 +31,11 @@ use serde::{Deserialize, Serialize};
 
 /// Detected boundaries this close to a supplied one are dropped in `both` mode.
 pub const BOTH_WINDOW_S: f32 = 0.2;
+
+/// The default weight of a radian against a metre when poses are compared: a fifth, so that
+/// a forearm turned a quarter of a turn weighs like a hand 0.3 m off on every axis (chosen after seeing
+/// the pre-cut Shorin-ryu figures; the evaluation chooses its own on the teachers).
+pub const DEFAULT_ROTATION: f32 = 0.2;
 
 /// Everything the pipeline is configured with.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -52,6 +58,12 @@ pub struct PipelineConfig {
     /// search compares a window with a teacher: mean level difference added per m/s (and
     /// per radian of turn); 0, the default, compares the keys alone.
     pub travel: f32,
+    /// What the range search compares a window with a teacher by: the paper's keys (the
+    /// default) or the key sites' poses unquantized ([`crate::poses`]).
+    pub compare: Compare,
+    /// With `compare = "poses"`: what one radian between two orientations weighs beside one
+    /// metre of position difference per axis.
+    pub rotation: f32,
 }
 
 /// Representative sites of each part.
@@ -103,6 +115,8 @@ impl Default for PipelineConfig {
             detector: DetectorConfig::default(),
             ranges: None,
             travel: 0.0,
+            compare: Compare::Keys,
+            rotation: DEFAULT_ROTATION,
         }
     }
 }
@@ -117,6 +131,8 @@ pub enum PipelineError {
     Fps(f32),
     #[error("travel = {0}: a weight, finite and ≥ 0 (0: the keys alone)")]
     Travel(f32),
+    #[error("rotation = {0}: a weight, finite and ≥ 0 (0: positions alone)")]
+    Rotation(f32),
 }
 
 impl PipelineConfig {
@@ -141,6 +157,9 @@ impl PipelineConfig {
         }
         if !(self.travel.is_finite() && self.travel >= 0.0) {
             return Err(PipelineError::Travel(self.travel));
+        }
+        if !(self.rotation.is_finite() && self.rotation >= 0.0) {
+            return Err(PipelineError::Rotation(self.rotation));
         }
         Ok(())
     }

@@ -111,6 +111,11 @@ impl Standardized {
         Standardized { first: 0, frames: out }
     }
 
+    /// Frames already standardized, numbered from 0.
+    pub fn of_std(frames: Vec<StdFrame>) -> Standardized {
+        Standardized { first: 0, frames }
+    }
+
     /// The standardized frames, in seq order from the first.
     pub fn as_slice(&self) -> &[StdFrame] {
         &self.frames

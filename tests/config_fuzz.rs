@@ -35,6 +35,7 @@ const SETTINGS: &[(&str, &str, bool)] = &[
     ("pipeline", "n", false),
     ("pipeline", "m", false),
     ("pipeline", "travel", true),
+    ("pipeline", "rotation", true),
     ("pipeline.detector", "speed_baseline_s", true),
     ("pipeline.detector", "smoothing_s", true),
     ("pipeline.detector", "swing_speed", true),
@@ -163,6 +164,8 @@ fn timeouts_and_history_are_bounded() {
         ("pipeline", "history_s", "1e9", "history_s"),
         ("pipeline", "travel", "-1.0", "travel"),
         ("pipeline", "travel", "inf", "travel"),
+        ("pipeline", "rotation", "-1.0", "rotation"),
+        ("pipeline", "rotation", "nan", "rotation"),
     ] {
         let cfg = Config::parse(&with(&shipped(), section, key, value), "f.toml").expect("parses");
         let e = cfg.validate().expect_err(value).to_string();

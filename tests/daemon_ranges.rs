@@ -56,8 +56,10 @@ const NAMES: [&str; 3] = ["Age Uke", "Gedan Barai > Age Uke", "Chudan Tsuki"];
 
 #[test]
 fn range_search_finds_named_ranges_in_another_take_online_and_offline_alike() {
-    // Travel weighed beside the keys, as `[pipeline] travel` asks: offline reads the same file.
-    let mut rig = Rig::start(RigOptions { settings: &[("pipeline", "travel = 1.0")], ..RigOptions::default() });
+    // Poses compared and travel weighed, as `[pipeline]` asks: offline reads the same file.
+    const SETTINGS: &[(&str, &str)] =
+        &[("pipeline", "travel = 0.5"), ("pipeline", "compare = \"poses\""), ("pipeline", "rotation = 0.3")];
+    let mut rig = Rig::start(RigOptions { settings: SETTINGS, ..RigOptions::default() });
     let mut c = rig.control();
     let mut q = rig.query();
     calibrate(&mut c, "A1");

@@ -77,13 +77,7 @@ pub struct Source<'a> {
 /// The range search's keyer: the index's key parameters (the store's), the configured
 /// sites and position ranges.
 pub fn body_keyer(index: &Index, cfg: &crate::pipeline::PipelineConfig, model: &StandardModel) -> BodyKeyer {
-    BodyKeyer {
-        params: index.params(),
-        sites: cfg.sites.clone(),
-        ranges: cfg.ranges_or_default(model),
-        travel: cfg.travel,
-        fps: cfg.fps,
-    }
+    BodyKeyer::configured(index.params(), cfg, model)
 }
 
 /// Runs `f` on the daemon's catalog: the index and dictionary read-locked for the search.

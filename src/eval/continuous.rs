@@ -16,6 +16,7 @@ use crate::labels::{self, LabelError, LabelRow};
 use crate::name::Name;
 use crate::part::Part;
 use crate::pipeline::PipelineConfig;
+use crate::poses::Compare;
 use crate::range::Standardized;
 use crate::recording::{self, RecordingError};
 use crate::search::ranges::{self, BodyKeyer, Exemplar, RangeHit, RangeSearch};
@@ -119,13 +120,13 @@ pub fn exemplars(
 }
 
 /// One clip of a label file, standardized (what every key setting is computed from).
-pub(super) struct Clip {
-    pub(super) name: String,
-    pub(super) frames: Standardized,
+pub struct Clip {
+    pub name: String,
+    pub frames: Standardized,
 }
 
 /// The clips of a label file's whole-body rows.
-pub(super) fn load(path: &Path, upper: UpperFrame, model: &StandardModel) -> Result<Vec<Clip>, ContinuousError> {
+pub fn load(path: &Path, upper: UpperFrame, model: &StandardModel) -> Result<Vec<Clip>, ContinuousError> {
     let mut out = Vec::new();
     for r in read_rows(path)? {
         let rec = row_frames(&r)?;
@@ -375,13 +376,8 @@ pub enum Reject {
 
 /// The body keyer of a configuration.
 pub(super) fn keyer_of(cfg: &PipelineConfig, model: &StandardModel) -> Result<BodyKeyer, ContinuousError> {
-    Ok(BodyKeyer {
-        params: cfg.key_params().map_err(|e| ContinuousError::Setup(e.to_string()))?,
-        sites: cfg.sites.clone(),
-        ranges: cfg.ranges_or_default(model),
-        travel: cfg.travel,
-        fps: cfg.fps,
-    })
+    let params = cfg.key_params().map_err(|e| ContinuousError::Setup(e.to_string()))?;
+    Ok(BodyKeyer::configured(params, cfg, model))
 }
 
 /// One candidate of [`choose`]: its score on the teacher files and its reject distance.
@@ -424,10 +420,13 @@ pub fn choose(
 pub fn key_text(cfg: &PipelineConfig) -> String {
     let sites = |s: &[crate::site::Site]| s.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",");
     let travel = if cfg.travel > 0.0 { format!(" travel={}", cfg.travel) } else { String::new() };
+    let shape = match cfg.compare {
+        Compare::Keys => format!("m={}", cfg.m),
+        Compare::Poses => format!("poses rotation={}", cfg.rotation),
+    };
     format!(
-        "n={} m={} legs={} right_arm={} left_arm={}{travel}",
+        "n={} {shape} legs={} right_arm={} left_arm={}{travel}",
         cfg.n,
-        cfg.m,
         sites(&cfg.sites.legs),
         sites(&cfg.sites.right_arm),
         sites(&cfg.sites.left_arm)

@@ -18,7 +18,8 @@
 
 use crate::key::{KeyParams, Ranges};
 use crate::part::Part;
-use crate::pipeline::PartSites;
+use crate::pipeline::{PartSites, DEFAULT_ROTATION};
+use crate::poses::{Compare, Poses};
 use crate::range::{RangeError, Standardized};
 use crate::search::distance::level_distance;
 use crate::search::Teachers;
@@ -86,11 +87,28 @@ impl Exemplar {
     }
 }
 
-/// What a window or a teacher is compared by: the body key, and its travel when weighed.
+/// What a window or a teacher is compared by: its shape (the body key, or its poses), and
+/// its travel when weighed.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BodyKey {
-    pub levels: Vec<u8>,
+    pub shape: Shape,
     pub travel: Option<Travel>,
+}
+
+/// A window's or a teacher's shape, as [`BodyKeyer::compare`] says.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Shape {
+    /// Every part's key, concatenated in [`Part::ALL`] order.
+    Levels(Vec<u8>),
+    /// Every part's representative sites' poses, in [`Part::ALL`] order.
+    Poses(Poses),
+}
+
+impl BodyKey {
+    /// A body key of levels.
+    pub fn levels(levels: Vec<u8>, travel: Option<Travel>) -> BodyKey {
+        BodyKey { shape: Shape::Levels(levels), travel }
+    }
 }
 
 /// One range found.
@@ -115,29 +133,57 @@ pub struct BodyKeyer {
     pub travel: f32,
     /// Frames per second of the standardized frames (travel is in metres per second).
     pub fps: f32,
+    /// Keys or poses.
+    pub compare: Compare,
+    /// With [`Compare::Poses`]: what a radian weighs beside a metre ([`Poses::distance`]).
+    pub rotation: f32,
 }
 
 impl BodyKeyer {
     /// Keys alone, no travel, at 30 fps.
     pub fn new(params: KeyParams, sites: PartSites, ranges: Ranges) -> BodyKeyer {
-        BodyKeyer { params, sites, ranges, travel: 0.0, fps: 30.0 }
+        BodyKeyer { params, sites, ranges, travel: 0.0, fps: 30.0, compare: Compare::Keys, rotation: DEFAULT_ROTATION }
+    }
+
+    /// As `cfg` says (sites, ranges, travel, comparison), with key parameters `params` (the
+    /// store's, which may differ from the configuration's).
+    pub fn configured(params: KeyParams, cfg: &crate::pipeline::PipelineConfig, model: &StandardModel) -> BodyKeyer {
+        BodyKeyer {
+            params,
+            sites: cfg.sites.clone(),
+            ranges: cfg.ranges_or_default(model),
+            travel: cfg.travel,
+            fps: cfg.fps,
+            compare: cfg.compare,
+            rotation: cfg.rotation,
+        }
     }
 
     /// The body key of frames `[a, b)`: every part's key over the same frames, concatenated
-    /// in [`Part::ALL`] order, and the travel over them when it weighs. None when a part
-    /// cannot be keyed there.
+    /// in [`Part::ALL`] order (or their sites' poses), and the travel over them when it
+    /// weighs. None when a part cannot be keyed there.
     pub fn key(&self, frames: &Standardized, a: u64, b: u64) -> Option<BodyKey> {
-        let mut levels = Vec::new();
-        for p in Part::ALL {
-            let (k, _) = frames.key(a, b, p, self.sites.of(p), &self.ranges, self.params).ok()?;
-            levels.extend_from_slice(k.levels());
-        }
+        let shape = match self.compare {
+            Compare::Keys => {
+                let mut levels = Vec::new();
+                for p in Part::ALL {
+                    let (k, _) = frames.key(a, b, p, self.sites.of(p), &self.ranges, self.params).ok()?;
+                    levels.extend_from_slice(k.levels());
+                }
+                Shape::Levels(levels)
+            }
+            Compare::Poses => {
+                let sites = Part::ALL.into_iter().flat_map(|p| self.sites.of(p).iter().copied());
+                let get = |i: u64, s: crate::site::Site| frames.sample(i, s);
+                Shape::Poses(Poses::of(get, a, b.saturating_sub(1), sites, self.params.n)?)
+            }
+        };
         let travel = if self.travel > 0.0 {
             Some(Travel::of(|i| frames.root(i), a, b.saturating_sub(1), self.params.n, self.fps)?)
         } else {
             None
         };
-        Some(BodyKey { levels, travel })
+        Some(BodyKey { shape, travel })
     }
 
     /// For each element of a body key, whether it is an angle (compared along the circle).
@@ -162,6 +208,7 @@ pub struct RangeSearch {
     angles: Vec<bool>,
     m: u8,
     travel: f32,
+    rotation: f32,
     /// A window spans at most this many cut intervals.
     pub max_cuts: usize,
     /// A teacher is compared with windows from `1/r` to `r` times its length.
@@ -178,6 +225,7 @@ impl RangeSearch {
             angles: keyer.angles(),
             m: keyer.params.m,
             travel: keyer.travel,
+            rotation: keyer.rotation,
             max_cuts: 4,
             length_ratio: 1.6,
         }
@@ -202,37 +250,46 @@ impl RangeSearch {
         }
     }
 
-    /// The distance of a key whose level differences sum to `sum` to a teacher, travel `t`.
-    fn total(sum: u32, len: usize, t: f32) -> f32 {
-        sum as f32 / len.max(1) as f32 + t
+    /// The distance of shape `a` to shape `b` (the mean level difference, or the poses'
+    /// distance), or None when they cannot be compared or it is certain to exceed `bound`.
+    fn shape_within(&self, a: &Shape, b: &Shape, bound: f32) -> Option<f32> {
+        match (a, b) {
+            (Shape::Levels(x), Shape::Levels(y)) if x.len() == y.len() => {
+                // One level of margin for rounding.
+                let limit = if bound.is_finite() {
+                    ((bound as f64 * x.len() as f64).ceil() as u32).saturating_add(1)
+                } else {
+                    u32::MAX
+                };
+                self.sum_within(x, y, limit).map(|sum| sum as f32 / x.len().max(1) as f32)
+            }
+            // A relative margin for rounding: the partial sums are the full sum's prefixes.
+            (Shape::Poses(x), Shape::Poses(y)) => x.distance_within(y, self.rotation, bound * (1.0 + 1e-5) + 1e-6),
+            _ => None,
+        }
     }
 
     /// The teacher nearest to a window key of `frames` frames (the first of equals, in
     /// teacher order) and its distance: what a scan of every teacher of a fitting length
     /// gives, found faster. Only the teachers of the length band are visited (sorted by
-    /// length), and a teacher's sum of level differences stops as soon as it passes the
-    /// best so far (every term is ≥ 0, so it can no longer win).
+    /// length), and a teacher's sum of differences stops as soon as it passes the best so
+    /// far (every term is ≥ 0, so it can no longer win).
     pub fn nearest(&self, key: &BodyKey, frames: u64) -> Option<(usize, f32)> {
         let len = |i: &usize| self.exemplars[*i].frames.max(1);
-        let n = key.levels.len();
         // Shorter teachers first: the window is too long for a prefix, too short for a suffix.
         let lo = self.by_len.partition_point(|i| !self.fits(frames, len(i)) && frames > len(i));
         let hi = lo + self.by_len[lo..].partition_point(|i| self.fits(frames, len(i)));
         let mut best: Option<(f32, usize)> = None;
         for &i in &self.by_len[lo..hi] {
             let e = &self.exemplars[i];
-            if e.key.levels.len() != n {
-                continue;
-            }
             let t = self.travel_term(key, e);
-            // A sum above this bound cannot win (one level of margin for rounding).
             let bound = match best {
-                None => u32::MAX,
+                None => f32::INFINITY,
                 Some((d, _)) if d < t => continue,
-                Some((d, _)) => ((d - t) as f64 * n as f64).ceil() as u32 + 1,
+                Some((d, _)) => d - t,
             };
-            if let Some(sum) = self.sum_within(&key.levels, &e.key.levels, bound) {
-                let d = Self::total(sum, n, t);
+            if let Some(shape) = self.shape_within(&key.shape, &e.key.shape, bound) {
+                let d = shape + t;
                 if best.is_none_or(|b| d.total_cmp(&b.0).then(i.cmp(&b.1)).is_lt()) {
                     best = Some((d, i));
                 }
@@ -247,16 +304,10 @@ impl RangeSearch {
         self.exemplars
             .iter()
             .enumerate()
-            .filter(|(_, e)| e.key.levels.len() == key.levels.len() && self.fits(frames, e.frames))
-            .map(|(i, e)| {
-                let sum: u32 = key
-                    .levels
-                    .iter()
-                    .zip(&e.key.levels)
-                    .zip(&self.angles)
-                    .map(|((&x, &y), &a)| level_distance(x, y, a, self.m) as u32)
-                    .sum();
-                (i, Self::total(sum, key.levels.len(), self.travel_term(key, e)))
+            .filter(|(_, e)| self.fits(frames, e.frames))
+            .filter_map(|(i, e)| {
+                let shape = self.shape_within(&key.shape, &e.key.shape, f32::INFINITY)?;
+                Some((i, shape + self.travel_term(key, e)))
             })
             .min_by(|a, b| a.1.total_cmp(&b.1))
     }
@@ -313,8 +364,9 @@ impl RangeSearch {
     /// next) loses to the pair that fits both. `None`: every frame is explained by a window
     /// where one exists. Hits in take order.
     pub fn tile(&self, cuts: &[u64], windows: &[RangeHit], reject: Option<f32>) -> Vec<RangeHit> {
-        // A gap cost no mean level difference reaches (levels differ by less than m).
-        let gap = reject.unwrap_or(f32::from(self.m) * 4.0 + 1.0) as f64;
+        // Without a reject distance, a gap costs more than any window.
+        let farthest = windows.iter().map(|w| w.distance).fold(0.0f32, f32::max);
+        let gap = reject.unwrap_or(farthest + 1.0) as f64;
         let index = |c: u64| cuts.binary_search(&c).ok();
         let mut ending: Vec<Vec<(usize, usize)>> = vec![Vec::new(); cuts.len()];
         for (w, h) in windows.iter().enumerate() {
@@ -511,12 +563,69 @@ mod tests {
             keyer.travel = weight;
             let ex: Vec<Exemplar> = teachers
                 .into_iter()
-                .map(|(levels, frames, t)| Exemplar::new(String::new(), BodyKey { levels, travel: Some(travel(&t)) }, frames))
+                .map(|(levels, frames, t)| Exemplar::new(String::new(), BodyKey::levels(levels, Some(travel(&t))), frames))
                 .collect();
             let s = RangeSearch::new(ex, &keyer);
-            let key = BodyKey { levels: key, travel: Some(travel(&moved)) };
+            let key = BodyKey::levels(key, Some(travel(&moved)));
             proptest::prop_assert_eq!(s.nearest(&key, frames), s.scan_nearest(&key, frames));
         }
+    }
+
+    proptest::proptest! {
+        /// The same with poses compared: the bound that stops a teacher early never loses
+        /// the scan's nearest (nor its distance, nor the first of equals).
+        #[test]
+        fn nearest_is_the_scans_with_poses(
+            teachers in proptest::collection::vec(
+                (proptest::collection::vec((-1.0f32..1.0, -3.0f32..3.0), 24), 1u64..80, proptest::collection::vec(-2.0f32..2.0, 6)),
+                0..40,
+            ),
+            key in proptest::collection::vec((-1.0f32..1.0, -3.0f32..3.0), 24),
+            moved in proptest::collection::vec(-2.0f32..2.0, 6),
+            frames in 1u64..120,
+            rotation in 0.0f32..1.0,
+            weight in proptest::prop_oneof![proptest::strategy::Just(0.0f32), 0.0f32..3.0],
+        ) {
+            let poses = |v: &[(f32, f32)]| {
+                let shape = v.iter().map(|&(x, a)| (glam::Vec3::new(x, -x, 0.5 * x), glam::Quat::from_rotation_x(a)));
+                Shape::Poses(Poses::new(shape.collect()))
+            };
+            let mut keyer = BodyKeyer::new(KeyParams::new(2, 5).unwrap(), PartSites::default(), Ranges::default());
+            (keyer.travel, keyer.compare, keyer.rotation) = (weight, Compare::Poses, rotation);
+            let ex: Vec<Exemplar> = teachers
+                .iter()
+                .map(|(p, frames, t)| {
+                    Exemplar::new(String::new(), BodyKey { shape: poses(p), travel: Some(travel(t)) }, *frames)
+                })
+                .collect();
+            let s = RangeSearch::new(ex, &keyer);
+            let key = BodyKey { shape: poses(&key), travel: Some(travel(&moved)) };
+            proptest::prop_assert_eq!(s.nearest(&key, frames), s.scan_nearest(&key, frames));
+        }
+    }
+
+    #[test]
+    fn poses_are_keyed_from_the_frames_and_never_compared_with_levels() {
+        let mut keyer = BodyKeyer::new(KeyParams::new(4, 5).unwrap(), PartSites::default(), Ranges::default());
+        keyer.compare = Compare::Poses;
+        let frame = |i: usize| {
+            let mut f = crate::standardize::StdFrame::default();
+            for s in f.samples.iter_mut() {
+                *s = StdSample { pos: glam::Vec3::splat(i as f32 * 0.01), rot: glam::Quat::IDENTITY, valid: true };
+            }
+            f
+        };
+        let frames = Standardized::of_std((0..30).map(frame).collect());
+        let key = keyer.key(&frames, 0, 30).unwrap();
+        let sites: usize = Part::ALL.iter().map(|&p| keyer.sites.of(p).len()).sum();
+        match &key.shape {
+            Shape::Poses(p) => assert_eq!(p.len(), 4 * sites),
+            other => panic!("{other:?}"),
+        }
+        let levels = Exemplar::new("keys".into(), BodyKey::levels(vec![0; keyer.angles().len()], None), 30);
+        let s = RangeSearch::new(vec![levels], &keyer);
+        assert_eq!(s.nearest(&key, 30), None, "a key of levels is no teacher of poses");
+        assert_eq!(s.scan_nearest(&key, 30), None);
     }
 
     #[test]
@@ -525,13 +634,9 @@ mod tests {
         let mut keyer = BodyKeyer::new(KeyParams::new(2, 5).unwrap(), PartSites::default(), Ranges::default());
         let len = keyer.angles().len();
         let ex = |name: &str, v: f32| {
-            Exemplar::new(
-                name.into(),
-                BodyKey { levels: vec![1; len], travel: Some(travel(&[v, v, 0.0, 0.0, 0.0, 0.0])) },
-                30,
-            )
+            Exemplar::new(name.into(), BodyKey::levels(vec![1; len], Some(travel(&[v, v, 0.0, 0.0, 0.0, 0.0]))), 30)
         };
-        let back = BodyKey { levels: vec![1; len], travel: Some(travel(&[-0.5, -1.0, 0.0, 0.0, 0.0, 0.0])) };
+        let back = BodyKey::levels(vec![1; len], Some(travel(&[-0.5, -1.0, 0.0, 0.0, 0.0, 0.0])));
         let s = RangeSearch::new(vec![ex("forward", 1.0), ex("backward", -1.0)], &keyer);
         assert_eq!(s.nearest(&back, 30), Some((0, 0.0)), "keys alone: a tie, the first teacher");
         keyer.travel = 1.0;
@@ -546,8 +651,7 @@ mod tests {
     fn windows_compete_and_the_best_tile_the_take() {
         let keyer = BodyKeyer::new(KeyParams::new(2, 5).unwrap(), PartSites::default(), Ranges::default());
         let len = keyer.angles().len();
-        let ex =
-            |name: &str, level: u8| Exemplar::new(name.into(), BodyKey { levels: vec![level; len], travel: None }, 30);
+        let ex = |name: &str, level: u8| Exemplar::new(name.into(), BodyKey::levels(vec![level; len], None), 30);
         let s = RangeSearch::new(vec![ex("A", 0), ex("B", 2)], &keyer);
         // The take: A over 0..30 cut in two (0, 14, 30), then B over 30..60.
         let cuts = [0, 14, 30, 60];
@@ -560,7 +664,7 @@ mod tests {
                 1
             };
             // A window inside A's first half looks like A but is too short for it.
-            Some(BodyKey { levels: vec![level; len], travel: None }).filter(|_| b - a > 0)
+            Some(BodyKey::levels(vec![level; len], None)).filter(|_| b - a > 0)
         };
         let hits = s.search(&cuts, key, None);
         let got: Vec<(u64, u64, &str)> = hits.iter().map(|h| (h.start, h.end, h.name.as_str())).collect();

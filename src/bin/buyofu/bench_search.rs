@@ -466,7 +466,7 @@ fn ranges_bench(rng: &mut SmallRng, data: &Data, names: &[Name], bad: &mut Misma
         .map(|c| {
             let (_, start, end) = data.takes[5 * c];
             let levels = (0..5).flat_map(|p| data.key(5 * c + p).iter().copied()).collect();
-            Exemplar::new(String::new(), BodyKey { levels, travel: None }, end - start)
+            Exemplar::new(String::new(), BodyKey::levels(levels, None), end - start)
         })
         .collect();
     let search = RangeSearch::new(teachers, &keyer);
@@ -478,7 +478,7 @@ fn ranges_bench(rng: &mut SmallRng, data: &Data, names: &[Name], bad: &mut Misma
                 let (proto, variable) = &name.parts[e / l];
                 perturb(rng, proto[e % l], variable[e % l], e % l)
             });
-            (BodyKey { levels: key.collect(), travel: None }, rng.gen_range(20..90))
+            (BodyKey::levels(key.collect(), None), rng.gen_range(20..90))
         })
         .collect();
     let (mut fast, mut slow) = (Vec::new(), Vec::new());

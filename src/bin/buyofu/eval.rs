@@ -12,6 +12,7 @@ use buyofu::dictionary::DEFAULT_THRESHOLD;
 use buyofu::eval::choose::{self, Choice, Grid};
 use buyofu::eval::{self, clips, continuous, Confusion, Report, Target};
 use buyofu::pipeline::PipelineConfig;
+use buyofu::poses::Compare;
 use buyofu::search::Mode;
 use buyofu::site::Site;
 use std::path::PathBuf;
@@ -120,6 +121,54 @@ pub struct Args {
     /// --travel teachers: the weights tried, comma-separated.
     #[arg(long, default_value = clips::DEFAULT_TRAVEL_GRID)]
     grid_travel: String,
+    /// --clips, --continuous: what a window or clip is compared with a teacher by: `keys`
+    /// (the paper's keys, mean level difference), `poses` (the key sites' samples unquantized,
+    /// buyofu::poses), or `teachers`: both tried, poses with each --grid-rotation, chosen on
+    /// the teacher files alone (as --travel teachers).
+    #[arg(long, default_value = "keys")]
+    compare: String,
+    /// --compare poses: what a radian between two orientations weighs beside a metre.
+    #[arg(long, default_value_t = buyofu::pipeline::DEFAULT_ROTATION)]
+    rotation: f32,
+    /// --compare teachers: the rotation weights tried with poses, comma-separated.
+    #[arg(long, default_value = clips::DEFAULT_ROTATION_GRID)]
+    grid_rotation: String,
+}
+
+/// The comparisons `--compare` asks for: each config of the key grid as `keys`, as `poses`
+/// (one per rotation weight; m does not matter to poses, so a setting differing only in m
+/// is tried once), or both (`teachers`, keys first).
+fn comparisons(a: &Args, configs: Vec<PipelineConfig>) -> anyhow::Result<Vec<PipelineConfig>> {
+    let rotations: Vec<f32> = match a.compare.as_str() {
+        "keys" => return Ok(configs),
+        "poses" => vec![a.rotation],
+        "teachers" => weights("--grid-rotation", &a.grid_rotation)?,
+        x => anyhow::bail!("--compare {x}: keys, poses or teachers"),
+    };
+    if !(a.rotation.is_finite() && a.rotation >= 0.0) {
+        anyhow::bail!("--rotation {}: a weight of 0 or more", a.rotation);
+    }
+    let mut out = if a.compare == "teachers" { configs.clone() } else { Vec::new() };
+    let mut seen = std::collections::BTreeSet::new();
+    for c in &configs {
+        for &rotation in &rotations {
+            let p = PipelineConfig { compare: Compare::Poses, rotation, ..c.clone() };
+            if seen.insert(continuous::key_text(&p)) {
+                out.push(p);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// A comma-separated list of weights ≥ 0.
+fn weights(flag: &str, text: &str) -> anyhow::Result<Vec<f32>> {
+    text.split(',')
+        .map(|x| match x.trim().parse::<f32>() {
+            Ok(w) if w.is_finite() && w >= 0.0 => Ok(w),
+            _ => anyhow::bail!("{flag} {text}: weights of 0 or more, comma-separated"),
+        })
+        .collect()
 }
 
 /// `--travel`: a weight, or None for `teachers`.
@@ -134,13 +183,7 @@ fn travel_of(a: &Args) -> anyhow::Result<Option<f32>> {
 }
 
 fn travel_grid(a: &Args) -> anyhow::Result<Vec<f32>> {
-    a.grid_travel
-        .split(',')
-        .map(|x| match x.trim().parse::<f32>() {
-            Ok(w) if w.is_finite() && w >= 0.0 => Ok(w),
-            _ => anyhow::bail!("--grid-travel {}: weights of 0 or more, comma-separated", a.grid_travel),
-        })
-        .collect()
+    weights("--grid-travel", &a.grid_travel)
 }
 
 /// `ranked` alone retrieves, for each name, as many motions as it appears (R).
@@ -159,6 +202,12 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     if travel.is_none() && !(a.clips || (a.continuous && a.choose)) {
         anyhow::bail!("--travel teachers needs --clips or --continuous --choose");
     }
+    if a.compare == "teachers" && !(a.clips || (a.continuous && a.choose)) {
+        anyhow::bail!("--compare teachers needs --clips or --continuous --choose");
+    }
+    if a.compare != "keys" && !(a.clips || a.continuous) {
+        anyhow::bail!("--compare: only --clips and --continuous compare by poses");
+    }
     if a.choose && a.continuous {
         return run_continuous_choose(&a, cfg);
     }
@@ -174,7 +223,9 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     cfg.sites.right_arm = a.right_arm.clone();
     cfg.sites.left_arm = a.left_arm.clone();
     if a.continuous {
-        return run_continuous(&a, &cfg);
+        // --compare keys or poses here (teachers needs --choose): one setting.
+        let one = comparisons(&a, vec![cfg])?;
+        return run_continuous(&a, &one[0]);
     }
     if a.clips {
         return run_clips(&a, cfg, false);
@@ -210,14 +261,9 @@ fn run_continuous_choose(a: &Args, base: PipelineConfig) -> anyhow::Result<ExitC
     let grid_m = a.grid_m.as_deref().unwrap_or(continuous::DEFAULT_GRID_M);
     let grid = Grid::parse(&a.grid_n, grid_m, &a.grid_legs, &a.grid_arms, &a.grid_mode)?;
     let travels = if travel_of(a)?.is_none() { travel_grid(a)? } else { vec![base.travel] };
-    let candidates: Vec<PipelineConfig> = grid
-        .keys()
-        .iter()
-        .flat_map(|k| {
-            let c = k.apply(&base);
-            travels.iter().map(move |&t| PipelineConfig { travel: t, ..c.clone() })
-        })
-        .collect();
+    let configs = comparisons(a, grid.keys().iter().map(|k| k.apply(&base)).collect())?;
+    let candidates: Vec<PipelineConfig> =
+        configs.iter().flat_map(|c| travels.iter().map(move |&t| PipelineConfig { travel: t, ..c.clone() })).collect();
     let total = candidates.len();
     eprintln!("choosing on the {} teacher files only: {total} key settings", a.teacher.len());
     let model = buyofu::standardize::StandardModel::default();
@@ -255,6 +301,7 @@ fn run_clips(a: &Args, base: PipelineConfig, keys: bool) -> anyhow::Result<ExitC
     } else {
         vec![base]
     };
+    let configs = comparisons(a, configs)?;
     let candidates: Vec<PipelineConfig> =
         configs.iter().flat_map(|c| travels.iter().map(move |&t| PipelineConfig { travel: t, ..c.clone() })).collect();
     let (best, sweep) = if candidates.len() > 1 {
