@@ -105,12 +105,13 @@ for db, teachers, js in rows:
 mean = lambda k: sum(json.loads(js)["report"][k] for _, _, js in rows) / len(rows)
 print(f"{'mean':<13} {mean('recall'):>6.3f} {mean('precision'):>6.3f} {mean('map'):>6.3f}")
 PY
-  # Pre-cut clips through the range search (buyofu::eval::clips), key and travel weight chosen
-  # on the teacher sessions (each searched with the other as teachers).
-  echo "== Shorin-ryu, pre-cut clips through the range search (buyofu eval --clips --choose --travel teachers)"
+  # Pre-cut clips through the range search (buyofu::eval::clips): the key setting, the travel
+  # weight and the comparison (keys or poses) chosen on the teacher sessions (each searched
+  # with the other as teachers).
+  echo "== Shorin-ryu, pre-cut clips through the range search (buyofu eval --clips --choose --travel teachers --compare teachers)"
   for rot in "1 2 3" "1 3 2" "2 3 1"; do
     set -- $rot
-    "$bin" eval --clips --choose --travel teachers --json --teacher "$tmp/shorin$1.tsv" --teacher "$tmp/shorin$2.tsv" \
+    "$bin" eval --clips --choose --travel teachers --compare teachers --json --teacher "$tmp/shorin$1.tsv" --teacher "$tmp/shorin$2.tsv" \
       --database "$tmp/shorin$3.tsv" 2>/dev/null | python3 -c "
 import json, sys
 o = json.load(sys.stdin)

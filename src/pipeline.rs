@@ -37,6 +37,11 @@ pub const BOTH_WINDOW_S: f32 = 0.2;
 /// the pre-cut Shorin-ryu figures; the evaluation chooses its own on the teachers).
 pub const DEFAULT_ROTATION: f32 = 0.2;
 
+/// The default warp of poses compared: one sample point either way (chosen after seeing the
+/// pre-cut Shorin-ryu figures, where it took each rotation to 0.98 or more; Bandai did not
+/// change).
+pub const DEFAULT_WARP: usize = 1;
+
 /// Everything the pipeline is configured with.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -64,6 +69,9 @@ pub struct PipelineConfig {
     /// With `compare = "poses"`: what one radian between two orientations weighs beside one
     /// metre of position difference per axis.
     pub rotation: f32,
+    /// With `compare = "poses"`: how many sample points a pose may be matched away from its
+    /// own along one alignment of the two motions (0: none).
+    pub warp: usize,
 }
 
 /// Representative sites of each part.
@@ -117,6 +125,7 @@ impl Default for PipelineConfig {
             travel: 0.0,
             compare: Compare::Keys,
             rotation: DEFAULT_ROTATION,
+            warp: DEFAULT_WARP,
         }
     }
 }

@@ -58,7 +58,20 @@ impl std::fmt::Display for Compare {
 /// A motion's poses: `n` samples per site, sites in the order given, each sample's position
 /// and orientation.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Poses(Box<[(Vec3, Quat)]>);
+pub struct Poses {
+    n: usize,
+    samples: Box<[(Vec3, Quat)]>,
+}
+
+/// How two poses are compared: what a radian weighs beside a metre, and how far in sample
+/// points one motion may run ahead of the other.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoseMetric {
+    pub rotation: f32,
+    /// 0: sample point k with sample point k only; w: k with any of k − w ..= k + w, along
+    /// one monotone alignment of the whole motions (dynamic time warping in a band).
+    pub warp: usize,
+}
 
 impl Poses {
     /// The poses of `sites` over frames `a..=b` at `n` points (`n ≥ 2`), `get(i, site)`
@@ -83,47 +96,72 @@ impl Poses {
                 out.push((s.pos, s.rot));
             }
         }
-        Some(Poses(out.into_boxed_slice()))
+        Some(Poses { n, samples: out.into_boxed_slice() })
     }
 
-    /// Poses of samples already taken (position, orientation), in the layout of
-    /// [`Poses::of`].
-    pub fn new(samples: Vec<(Vec3, Quat)>) -> Poses {
-        Poses(samples.into_boxed_slice())
+    /// Poses of samples already taken (position, orientation), `n` per site, in the layout
+    /// of [`Poses::of`]. None when `n` is 0 or does not divide the samples.
+    pub fn new(n: usize, samples: Vec<(Vec3, Quat)>) -> Option<Poses> {
+        (n > 0 && samples.len() % n == 0).then(|| Poses { n, samples: samples.into_boxed_slice() })
     }
 
     /// Samples held.
     pub fn len(&self) -> usize {
-        self.0.len()
+        self.samples.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.0.is_empty()
+        self.samples.is_empty()
     }
 
-    /// The mean difference of two poses of the same layout: per sample, the mean absolute
-    /// position difference of the three axes (metres) plus `rotation` × the angle between the
-    /// orientations (radians); None when their lengths differ or they are empty.
-    pub fn distance(&self, other: &Poses, rotation: f32) -> Option<f32> {
-        self.distance_within(other, rotation, f32::INFINITY)
+    /// The difference of two poses of the same layout: the mean, along the best alignment
+    /// `metric.warp` allows, of the difference at two sample points (per site, the mean
+    /// absolute position difference of the three axes in metres plus `rotation` × the angle
+    /// between the orientations in radians; averaged over the sites). Without warping it is
+    /// the mean over every site and sample point. None when the layouts differ or are empty.
+    pub fn distance(&self, other: &Poses, metric: PoseMetric) -> Option<f32> {
+        self.distance_within(other, metric, f32::INFINITY)
     }
 
-    /// [`Poses::distance`], or None as soon as the mean is certain to exceed `bound` (every
-    /// term is ≥ 0, so a partial sum over the bound can no longer come back under it).
-    pub fn distance_within(&self, other: &Poses, rotation: f32, bound: f32) -> Option<f32> {
-        if self.0.len() != other.0.len() || self.0.is_empty() {
+    /// [`Poses::distance`], or None as soon as it is certain to exceed `bound` (every cost is
+    /// ≥ 0 and every alignment passes through every row, so a row whose least sum is over
+    /// the bound can no longer come back under it).
+    pub fn distance_within(&self, other: &Poses, metric: PoseMetric, bound: f32) -> Option<f32> {
+        if self.n != other.n || self.samples.len() != other.samples.len() || self.samples.is_empty() {
             return None;
         }
-        let len = self.0.len() as f32;
-        let limit = bound * len;
-        let mut sum = 0.0f32;
-        for (x, y) in self.0.chunks(16).zip(other.0.chunks(16)) {
-            sum += x.iter().zip(y).map(|(a, b)| sample_distance(a, b, rotation)).sum::<f32>();
-            if sum > limit {
+        let n = self.n;
+        let sites = self.samples.len() / n;
+        let cost = |k: usize, l: usize| {
+            let sum: f32 = (0..sites)
+                .map(|s| sample_distance(&self.samples[s * n + k], &other.samples[s * n + l], metric.rotation))
+                .sum();
+            sum / sites as f32
+        };
+        // Symmetric steps (a diagonal step counts twice), normalized by 2n: the plain mean
+        // when the alignment is the diagonal, never more than it.
+        let limit = bound * 2.0 * n as f32;
+        let w = metric.warp.min(n - 1);
+        let (mut prev, mut row) = (vec![f32::INFINITY; n], vec![f32::INFINITY; n]);
+        for k in 0..n {
+            row.fill(f32::INFINITY);
+            for l in k.saturating_sub(w)..=(k + w).min(n - 1) {
+                let c = cost(k, l);
+                row[l] = if k == 0 && l == 0 {
+                    2.0 * c
+                } else {
+                    let diag = if k > 0 && l > 0 { prev[l - 1] + 2.0 * c } else { f32::INFINITY };
+                    let up = if k > 0 { prev[l] + c } else { f32::INFINITY };
+                    let left = if l > 0 { row[l - 1] + c } else { f32::INFINITY };
+                    diag.min(up).min(left)
+                };
+            }
+            if row.iter().copied().fold(f32::INFINITY, f32::min) > limit {
                 return None;
             }
+            std::mem::swap(&mut prev, &mut row);
         }
-        Some(sum / len)
+        Some(prev[n - 1] / (2.0 * n as f32))
     }
 }
 
@@ -137,6 +175,10 @@ fn sample_distance((p, q): &(Vec3, Quat), (r, s): &(Vec3, Quat), rotation: f32) 
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    fn metric(rotation: f32) -> PoseMetric {
+        PoseMetric { rotation, warp: 0 }
+    }
 
     fn sample(pos: Vec3, rot: Quat) -> StdSample {
         StdSample { pos, rot, valid: true }
@@ -165,14 +207,14 @@ mod tests {
         let moved: Vec<[StdSample; 2]> =
             m.iter().map(|[h, f]| [sample(h.pos + Vec3::new(0.3, 0.0, 0.0), h.rot), *f]).collect();
         // The hand's 4 samples are 0.1 m off per axis on average, the foot's 4 not at all.
-        assert!((a.distance(&poses_of(&moved, 4), 1.0).unwrap() - 0.05).abs() < 1e-5);
+        assert!((a.distance(&poses_of(&moved, 4), metric(1.0)).unwrap() - 0.05).abs() < 1e-5);
         let turned: Vec<[StdSample; 2]> =
             m.iter().map(|[h, f]| [sample(h.pos, h.rot * Quat::from_rotation_x(0.4)), *f]).collect();
         let b = poses_of(&turned, 4);
-        assert!((a.distance(&b, 1.0).unwrap() - 0.2).abs() < 1e-4);
-        assert!((a.distance(&b, 0.5).unwrap() - 0.1).abs() < 1e-4);
-        assert_eq!(a.distance(&b, 0.0), Some(0.0));
-        assert_eq!(a.distance(&poses_of(&m, 5), 1.0), None, "different layouts");
+        assert!((a.distance(&b, metric(1.0)).unwrap() - 0.2).abs() < 1e-4);
+        assert!((a.distance(&b, metric(0.5)).unwrap() - 0.1).abs() < 1e-4);
+        assert_eq!(a.distance(&b, metric(0.0)), Some(0.0));
+        assert_eq!(a.distance(&poses_of(&m, 5), metric(1.0)), None, "different layouts");
     }
 
     #[test]
@@ -180,27 +222,47 @@ mod tests {
         let mut m = motion(31);
         let whole = poses_of(&m, 3);
         m[15][0].valid = false;
-        assert!(poses_of(&m, 3).distance(&whole, 1.0).unwrap() < 0.01);
+        assert!(poses_of(&m, 3).distance(&whole, metric(1.0)).unwrap() < 0.01);
         m.iter_mut().for_each(|f| f[1].valid = false);
         let get = |i: u64, s: Site| m[i as usize][usize::from(s == Site::RightFoot)];
         assert!(Poses::of(get, 0, 30, [Site::RightHand, Site::RightFoot], 3).is_none());
         assert!(Poses::of(get, 4, 4, [Site::RightHand], 3).is_none());
     }
 
+    #[test]
+    fn warping_matches_a_motion_that_runs_ahead() {
+        // A hand rising 0..1 m over 9 sample points, and the same rise a point earlier (the
+        // first sample held): unwarped every point but the first is off, warped one is not.
+        let rise = |shift: usize| {
+            let z = |k: usize| (k + shift).min(8) as f32 / 8.0;
+            Poses::new(9, (0..9).map(|k| (Vec3::new(0.0, 0.0, z(k)), Quat::IDENTITY)).collect()).unwrap()
+        };
+        let (a, b) = (rise(0), rise(1));
+        let plain = a.distance(&b, metric(1.0)).unwrap();
+        let warped = a.distance(&b, PoseMetric { rotation: 1.0, warp: 1 }).unwrap();
+        assert!((plain - 8.0 / 9.0 / 8.0 / 3.0).abs() < 1e-5, "{plain}");
+        assert!(warped < plain / 4.0, "{warped} vs {plain}");
+        assert_eq!(a.distance(&a, PoseMetric { rotation: 1.0, warp: 2 }), Some(0.0));
+    }
+
     proptest! {
         #[test]
         fn within_a_bound_is_the_distance_or_none_above_it(
-            xs in proptest::collection::vec((-2.0f32..2.0, -3.0f32..3.0), 1..40),
-            ys in proptest::collection::vec((-2.0f32..2.0, -3.0f32..3.0), 1..40),
-            rotation in 0.0f32..2.0, bound in 0.0f32..3.0,
+            xs in proptest::collection::vec((-2.0f32..2.0, -3.0f32..3.0), 12),
+            ys in proptest::collection::vec((-2.0f32..2.0, -3.0f32..3.0), 12),
+            n in proptest::sample::select(vec![2usize, 3, 4, 6, 12]),
+            rotation in 0.0f32..2.0, bound in 0.0f32..3.0, warp in 0usize..4,
         ) {
-            let len = xs.len().min(ys.len());
-            let p = |v: &[(f32, f32)]| Poses(v[..len].iter().map(|&(x, a)| (Vec3::splat(x), Quat::from_rotation_y(a))).collect());
+            let p = |v: &[(f32, f32)]| {
+                Poses::new(n, v.iter().map(|&(x, a)| (Vec3::splat(x), Quat::from_rotation_y(a))).collect()).unwrap()
+            };
             let (a, b) = (p(&xs), p(&ys));
-            let d = a.distance(&b, rotation).unwrap();
-            prop_assert!(d >= 0.0);
-            prop_assert!((d - b.distance(&a, rotation).unwrap()).abs() < 1e-4, "symmetric");
-            match a.distance_within(&b, rotation, bound) {
+            let m = PoseMetric { rotation, warp };
+            let d = a.distance(&b, m).unwrap();
+            let plain = a.distance(&b, PoseMetric { rotation, warp: 0 }).unwrap();
+            prop_assert!(d >= 0.0 && d <= plain + 1e-5, "warping never costs: {d} > {plain}");
+            prop_assert!((d - b.distance(&a, m).unwrap()).abs() < 1e-4, "symmetric");
+            match a.distance_within(&b, m, bound) {
                 Some(w) => prop_assert!((w - d).abs() < 1e-5),
                 None => prop_assert!(d > bound - 1e-5),
             }

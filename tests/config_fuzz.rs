@@ -36,6 +36,7 @@ const SETTINGS: &[(&str, &str, bool)] = &[
     ("pipeline", "m", false),
     ("pipeline", "travel", true),
     ("pipeline", "rotation", true),
+    ("pipeline", "warp", false),
     ("pipeline.detector", "speed_baseline_s", true),
     ("pipeline.detector", "smoothing_s", true),
     ("pipeline.detector", "swing_speed", true),

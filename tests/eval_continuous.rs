@@ -98,6 +98,30 @@ fn clips_are_named_by_their_nearest_teacher_and_travel_is_chosen_on_the_teachers
     }
 }
 
+/// `--compare`: poses (the key sites' samples unquantized) name the clips too, and with
+/// `teachers` the comparison is one more choice made on the teacher files, keys first.
+#[test]
+fn clips_compare_by_poses_and_the_teachers_choose_between_keys_and_poses() {
+    let Some(data) = common::shared_data() else { return };
+    let (p, _) = eval_as("--clips", &data, 2, &["--compare", "poses"]);
+    assert!(p["key"].as_str().unwrap().contains("poses rotation=0.2 warp=1"), "{p}");
+    assert!(p["recall"].as_f64().unwrap() > 0.75, "{p}");
+    let (c, stderr) = eval_as("--clips", &data, 2, &["--compare", "teachers", "--warp", "2"]);
+    assert!(stderr.contains("setting 2 of 2"), "{stderr}");
+    let sweep = c["sweep"].as_array().unwrap();
+    assert!(sweep[0]["key"].as_str().unwrap().contains(" m=9 "), "{c}");
+    assert!(sweep[1]["key"].as_str().unwrap().contains("poses rotation=0.2 warp=2"), "{c}");
+    let best = sweep.iter().map(|x| x["score"].as_f64().unwrap()).fold(f64::MIN, f64::max);
+    assert_eq!(c["chosen"]["score"].as_f64().unwrap(), best, "{c}");
+    assert_eq!(c["report"]["key"], c["chosen"]["key"], "{c}");
+    let out = Command::new(env!("CARGO_BIN_EXE_buyofu"))
+        .args(["eval", "--compare", "poses", "--teacher", "a.tsv", "--database", "b.tsv"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--compare"), "says which flag");
+}
+
 /// `buyofu eval-folds` cuts a styled dataset by its file names: every style searched once,
 /// the others the teachers in groups, only taught contents searched.
 #[test]

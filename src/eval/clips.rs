@@ -18,10 +18,6 @@ use std::path::{Path, PathBuf};
 /// doubling from a quarter of a level per m/s.
 pub const DEFAULT_TRAVEL_GRID: &str = "0,0.25,0.5,1,2,4";
 
-/// The rotation weights `--compare teachers` tries with poses: around the default
-/// ([`crate::pipeline::DEFAULT_ROTATION`]), halved and doubled.
-pub const DEFAULT_ROTATION_GRID: &str = "0.1,0.2,0.4";
-
 /// A clip keyed whole under one setting (`key` None: it cannot be keyed there).
 struct Keyed<'a> {
     name: &'a str,

@@ -120,13 +120,13 @@ pub fn exemplars(
 }
 
 /// One clip of a label file, standardized (what every key setting is computed from).
-pub struct Clip {
-    pub name: String,
-    pub frames: Standardized,
+pub(super) struct Clip {
+    pub(super) name: String,
+    pub(super) frames: Standardized,
 }
 
 /// The clips of a label file's whole-body rows.
-pub fn load(path: &Path, upper: UpperFrame, model: &StandardModel) -> Result<Vec<Clip>, ContinuousError> {
+pub(super) fn load(path: &Path, upper: UpperFrame, model: &StandardModel) -> Result<Vec<Clip>, ContinuousError> {
     let mut out = Vec::new();
     for r in read_rows(path)? {
         let rec = row_frames(&r)?;
@@ -422,7 +422,7 @@ pub fn key_text(cfg: &PipelineConfig) -> String {
     let travel = if cfg.travel > 0.0 { format!(" travel={}", cfg.travel) } else { String::new() };
     let shape = match cfg.compare {
         Compare::Keys => format!("m={}", cfg.m),
-        Compare::Poses => format!("poses rotation={}", cfg.rotation),
+        Compare::Poses => format!("poses rotation={} warp={}", cfg.rotation, cfg.warp),
     };
     format!(
         "n={} {shape} legs={} right_arm={} left_arm={}{travel}",

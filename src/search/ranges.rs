@@ -18,8 +18,8 @@
 
 use crate::key::{KeyParams, Ranges};
 use crate::part::Part;
-use crate::pipeline::{PartSites, DEFAULT_ROTATION};
-use crate::poses::{Compare, Poses};
+use crate::pipeline::{PartSites, DEFAULT_ROTATION, DEFAULT_WARP};
+use crate::poses::{Compare, PoseMetric, Poses};
 use crate::range::{RangeError, Standardized};
 use crate::search::distance::level_distance;
 use crate::search::Teachers;
@@ -135,14 +135,22 @@ pub struct BodyKeyer {
     pub fps: f32,
     /// Keys or poses.
     pub compare: Compare,
-    /// With [`Compare::Poses`]: what a radian weighs beside a metre ([`Poses::distance`]).
-    pub rotation: f32,
+    /// With [`Compare::Poses`]: how poses are compared ([`Poses::distance`]).
+    pub metric: PoseMetric,
 }
 
 impl BodyKeyer {
     /// Keys alone, no travel, at 30 fps.
     pub fn new(params: KeyParams, sites: PartSites, ranges: Ranges) -> BodyKeyer {
-        BodyKeyer { params, sites, ranges, travel: 0.0, fps: 30.0, compare: Compare::Keys, rotation: DEFAULT_ROTATION }
+        BodyKeyer {
+            params,
+            sites,
+            ranges,
+            travel: 0.0,
+            fps: 30.0,
+            compare: Compare::Keys,
+            metric: PoseMetric { rotation: DEFAULT_ROTATION, warp: DEFAULT_WARP },
+        }
     }
 
     /// As `cfg` says (sites, ranges, travel, comparison), with key parameters `params` (the
@@ -155,7 +163,7 @@ impl BodyKeyer {
             travel: cfg.travel,
             fps: cfg.fps,
             compare: cfg.compare,
-            rotation: cfg.rotation,
+            metric: PoseMetric { rotation: cfg.rotation, warp: cfg.warp },
         }
     }
 
@@ -208,7 +216,7 @@ pub struct RangeSearch {
     angles: Vec<bool>,
     m: u8,
     travel: f32,
-    rotation: f32,
+    metric: PoseMetric,
     /// A window spans at most this many cut intervals.
     pub max_cuts: usize,
     /// A teacher is compared with windows from `1/r` to `r` times its length.
@@ -225,7 +233,7 @@ impl RangeSearch {
             angles: keyer.angles(),
             m: keyer.params.m,
             travel: keyer.travel,
-            rotation: keyer.rotation,
+            metric: keyer.metric,
             max_cuts: 4,
             length_ratio: 1.6,
         }
@@ -264,7 +272,7 @@ impl RangeSearch {
                 self.sum_within(x, y, limit).map(|sum| sum as f32 / x.len().max(1) as f32)
             }
             // A relative margin for rounding: the partial sums are the full sum's prefixes.
-            (Shape::Poses(x), Shape::Poses(y)) => x.distance_within(y, self.rotation, bound * (1.0 + 1e-5) + 1e-6),
+            (Shape::Poses(x), Shape::Poses(y)) => x.distance_within(y, self.metric, bound * (1.0 + 1e-5) + 1e-6),
             _ => None,
         }
     }
@@ -584,14 +592,15 @@ mod tests {
             moved in proptest::collection::vec(-2.0f32..2.0, 6),
             frames in 1u64..120,
             rotation in 0.0f32..1.0,
+            warp in 0usize..3,
             weight in proptest::prop_oneof![proptest::strategy::Just(0.0f32), 0.0f32..3.0],
         ) {
             let poses = |v: &[(f32, f32)]| {
                 let shape = v.iter().map(|&(x, a)| (glam::Vec3::new(x, -x, 0.5 * x), glam::Quat::from_rotation_x(a)));
-                Shape::Poses(Poses::new(shape.collect()))
+                Shape::Poses(Poses::new(6, shape.collect()).unwrap())
             };
             let mut keyer = BodyKeyer::new(KeyParams::new(2, 5).unwrap(), PartSites::default(), Ranges::default());
-            (keyer.travel, keyer.compare, keyer.rotation) = (weight, Compare::Poses, rotation);
+            (keyer.travel, keyer.compare, keyer.metric) = (weight, Compare::Poses, PoseMetric { rotation, warp });
             let ex: Vec<Exemplar> = teachers
                 .iter()
                 .map(|(p, frames, t)| {

@@ -123,39 +123,36 @@ pub struct Args {
     grid_travel: String,
     /// --clips, --continuous: what a window or clip is compared with a teacher by: `keys`
     /// (the paper's keys, mean level difference), `poses` (the key sites' samples unquantized,
-    /// buyofu::poses), or `teachers`: both tried, poses with each --grid-rotation, chosen on
-    /// the teacher files alone (as --travel teachers).
+    /// buyofu::poses), or `teachers`: both tried with every other setting, chosen on the
+    /// teacher files alone (as --travel teachers).
     #[arg(long, default_value = "keys")]
     compare: String,
     /// --compare poses: what a radian between two orientations weighs beside a metre.
     #[arg(long, default_value_t = buyofu::pipeline::DEFAULT_ROTATION)]
     rotation: f32,
-    /// --compare teachers: the rotation weights tried with poses, comma-separated.
-    #[arg(long, default_value = clips::DEFAULT_ROTATION_GRID)]
-    grid_rotation: String,
+    /// --compare poses or teachers: how many sample points a pose may be matched away from its own.
+    #[arg(long, default_value_t = buyofu::pipeline::DEFAULT_WARP)]
+    warp: usize,
 }
 
 /// The comparisons `--compare` asks for: each config of the key grid as `keys`, as `poses`
-/// (one per rotation weight; m does not matter to poses, so a setting differing only in m
-/// is tried once), or both (`teachers`, keys first).
+/// (m does not matter to poses, so settings differing only in m are tried once), or both
+/// (`teachers`, keys first).
 fn comparisons(a: &Args, configs: Vec<PipelineConfig>) -> anyhow::Result<Vec<PipelineConfig>> {
-    let rotations: Vec<f32> = match a.compare.as_str() {
+    let mut out = match a.compare.as_str() {
         "keys" => return Ok(configs),
-        "poses" => vec![a.rotation],
-        "teachers" => weights("--grid-rotation", &a.grid_rotation)?,
+        "poses" => Vec::new(),
+        "teachers" => configs.clone(),
         x => anyhow::bail!("--compare {x}: keys, poses or teachers"),
     };
     if !(a.rotation.is_finite() && a.rotation >= 0.0) {
         anyhow::bail!("--rotation {}: a weight of 0 or more", a.rotation);
     }
-    let mut out = if a.compare == "teachers" { configs.clone() } else { Vec::new() };
     let mut seen = std::collections::BTreeSet::new();
     for c in &configs {
-        for &rotation in &rotations {
-            let p = PipelineConfig { compare: Compare::Poses, rotation, ..c.clone() };
-            if seen.insert(continuous::key_text(&p)) {
-                out.push(p);
-            }
+        let p = PipelineConfig { compare: Compare::Poses, rotation: a.rotation, warp: a.warp, ..c.clone() };
+        if seen.insert(continuous::key_text(&p)) {
+            out.push(p);
         }
     }
     Ok(out)
