@@ -54,6 +54,20 @@ fn continuous_takes_are_searched_by_name_and_scored_by_iou() {
     assert!(r["reject"].as_f64().is_some(), "the reject distance is chosen on the teachers: {r}");
 }
 
+/// `--compare poses`: windows and teachers compared by their key sites' poses (reject
+/// distance chosen on the teachers in the poses' own units).
+#[test]
+fn continuous_takes_are_searched_by_poses_too() {
+    let Some(data) = common::shared_data() else { return };
+    let (r, _) = eval(&data, 2, &["--compare", "poses", "--travel", "0.25"]);
+    assert!(r["key"].as_str().unwrap().contains("poses rotation=0.2 warp=1"), "{r}");
+    assert!(r["key"].as_str().unwrap().ends_with("travel=0.25"), "{r}");
+    assert_eq!(r["rows"].as_array().unwrap().len(), 12, "{r}");
+    let (recall, precision) = (r["recall"].as_f64().unwrap(), r["precision"].as_f64().unwrap());
+    println!("continuous by poses, 2 clips per name: recall {recall:.3} precision {precision:.3}");
+    assert!(recall > 0.6 && precision > 0.6, "{r}");
+}
+
 /// `--choose`: the key setting is picked on the teacher files (every candidate scored, the
 /// winner the best of them), then the database is evaluated with it.
 #[test]

@@ -210,9 +210,10 @@ impl BodyKeyer {
 /// The range search's settings and teachers.
 #[derive(Clone, Debug)]
 pub struct RangeSearch {
+    /// The teachers, shortest first (then in the order given).
     exemplars: Vec<Exemplar>,
-    /// The exemplars' indices, shortest first.
-    by_len: Vec<usize>,
+    /// Each one's place in the order given (ties go to the earlier).
+    given: Vec<usize>,
     angles: Vec<bool>,
     m: u8,
     travel: f32,
@@ -225,11 +226,15 @@ pub struct RangeSearch {
 
 impl RangeSearch {
     pub fn new(exemplars: Vec<Exemplar>, keyer: &BodyKeyer) -> RangeSearch {
-        let mut by_len: Vec<usize> = (0..exemplars.len()).collect();
-        by_len.sort_by_key(|&i| (exemplars[i].frames.max(1), i));
+        let mut given: Vec<usize> = (0..exemplars.len()).collect();
+        given.sort_by_key(|&i| (exemplars[i].frames.max(1), i));
+        // Kept shortest first, each key copied anew in that order: a window's length band is
+        // then one stretch of memory, read in order, where 200,000 teachers visited in length
+        // order but stored as given cost a cache miss each (`bench search`).
+        let exemplars = given.iter().map(|&i| exemplars[i].clone()).collect();
         RangeSearch {
             exemplars,
-            by_len,
+            given,
             angles: keyer.angles(),
             m: keyer.params.m,
             travel: keyer.travel,
@@ -239,7 +244,8 @@ impl RangeSearch {
         }
     }
 
-    /// The teachers, in the order given.
+    /// The teachers, shortest first (equal lengths in the order given): what the indices
+    /// [`RangeSearch::nearest`] returns point into.
     pub fn exemplars(&self) -> &[Exemplar] {
         &self.exemplars
     }
@@ -283,13 +289,12 @@ impl RangeSearch {
     /// length), and a teacher's sum of differences stops as soon as it passes the best so
     /// far (every term is ≥ 0, so it can no longer win).
     pub fn nearest(&self, key: &BodyKey, frames: u64) -> Option<(usize, f32)> {
-        let len = |i: &usize| self.exemplars[*i].frames.max(1);
+        let len = |e: &Exemplar| e.frames.max(1);
         // Shorter teachers first: the window is too long for a prefix, too short for a suffix.
-        let lo = self.by_len.partition_point(|i| !self.fits(frames, len(i)) && frames > len(i));
-        let hi = lo + self.by_len[lo..].partition_point(|i| self.fits(frames, len(i)));
+        let lo = self.exemplars.partition_point(|e| !self.fits(frames, len(e)) && frames > len(e));
+        let hi = lo + self.exemplars[lo..].partition_point(|e| self.fits(frames, len(e)));
         let mut best: Option<(f32, usize)> = None;
-        for &i in &self.by_len[lo..hi] {
-            let e = &self.exemplars[i];
+        for (i, e) in self.exemplars[lo..hi].iter().enumerate().map(|(k, e)| (lo + k, e)) {
             let t = self.travel_term(key, e);
             let bound = match best {
                 None => f32::INFINITY,
@@ -298,7 +303,7 @@ impl RangeSearch {
             };
             if let Some(shape) = self.shape_within(&key.shape, &e.key.shape, bound) {
                 let d = shape + t;
-                if best.is_none_or(|b| d.total_cmp(&b.0).then(i.cmp(&b.1)).is_lt()) {
+                if best.is_none_or(|b| d.total_cmp(&b.0).then(self.given[i].cmp(&self.given[b.1])).is_lt()) {
                     best = Some((d, i));
                 }
             }
@@ -307,7 +312,8 @@ impl RangeSearch {
     }
 
     /// What [`RangeSearch::nearest`] finds, the slow way: every teacher of a fitting length
-    /// compared whole, the first of equals (the reference of its tests and of `bench search`).
+    /// compared whole, the first of equals in the order given (the reference of its tests
+    /// and of `bench search`).
     pub fn scan_nearest(&self, key: &BodyKey, frames: u64) -> Option<(usize, f32)> {
         self.exemplars
             .iter()
@@ -317,7 +323,7 @@ impl RangeSearch {
                 let shape = self.shape_within(&key.shape, &e.key.shape, f32::INFINITY)?;
                 Some((i, shape + self.travel_term(key, e)))
             })
-            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .min_by(|a, b| a.1.total_cmp(&b.1).then(self.given[a.0].cmp(&self.given[b.0])))
     }
 
     /// The sum of level differences of two keys, or None once it exceeds `bound`.

@@ -29,8 +29,9 @@ use buyofu::key::Ranges;
 use buyofu::part::Part;
 use buyofu::pattern::Pattern;
 use buyofu::pipeline::PartSites;
+use buyofu::poses::{Compare, Poses};
 use buyofu::search::distance::level_distance;
-use buyofu::search::ranges::{BodyKey, BodyKeyer, Exemplar, RangeSearch};
+use buyofu::search::ranges::{BodyKey, BodyKeyer, Exemplar, RangeSearch, Shape};
 use buyofu::search::{Hit, Index, Mode, Scan};
 use buyofu::store::{BoundarySource, MotionId, MotionRecord, TakeId};
 use rand::rngs::SmallRng;
@@ -361,10 +362,15 @@ pub fn run(motions: usize, json: bool) -> anyhow::Result<ExitCode> {
     let (glob50, glob99) = percentiles(glob_t);
     say(format!("sqlite GLOB  {} queries: p50 {glob50:>8.1} µs  p99 {glob99:>8.1} µs", GLOB_QUERIES.min(qs.len())));
 
-    let ranges = ranges_bench(&mut rng, &data, &names, &mut bad);
+    let ranges = ranges_bench(&mut rng, &data, &names, &mut bad, Compare::Keys);
     say(format!(
         "ranges: {} teacher ranges; nearest teacher of {} windows: p50 {:.1} µs p99 {:.1} µs; scan p50 {:.1} µs",
         ranges.teachers, RANGE_QUERIES, ranges.p50, ranges.p99, ranges.scan_p50
+    ));
+    let poses = ranges_bench(&mut rng, &data, &names, &mut bad, Compare::Poses);
+    say(format!(
+        "ranges, poses: nearest teacher of {} windows: p50 {:.1} µs p99 {:.1} µs; scan p50 {:.1} µs",
+        RANGE_QUERIES, poses.p50, poses.p99, poses.scan_p50
     ));
 
     // Every query's own modes agree: exact ⊆ within:1.
@@ -400,6 +406,10 @@ pub fn run(motions: usize, json: bool) -> anyhow::Result<ExitCode> {
                 "ranges_scan_p50_us": round1(ranges.scan_p50),
                 "ranges_ratio_vs_scan": round1(ranges.scan_p50 / ranges.p50),
                 "ranges_minute_s": round1(ranges.p50 * WINDOWS_PER_MINUTE / 1e6),
+                "ranges_poses_window_p50_us": round1(poses.p50), "ranges_poses_window_p99_us": round1(poses.p99),
+                "ranges_poses_scan_p50_us": round1(poses.scan_p50),
+                "ranges_poses_ratio_vs_scan": round1(poses.scan_p50 / poses.p50),
+                "ranges_poses_minute_s": round1(poses.p50 * WINDOWS_PER_MINUTE / 1e6),
             })
         );
     } else {
@@ -433,6 +443,16 @@ pub fn run(motions: usize, json: bool) -> anyhow::Result<ExitCode> {
             ranges.p50 * WINDOWS_PER_MINUTE / 1e6
         );
         println!(
+            "  ranges, poses (rotation {}, warp {}): {:>9.1} / {:>9.1} µs   (scan p50 {:.0} µs: {:.1}×); a minute of take {:.1} s",
+            buyofu::pipeline::DEFAULT_ROTATION,
+            buyofu::pipeline::DEFAULT_WARP,
+            poses.p50,
+            poses.p99,
+            poses.scan_p50,
+            poses.scan_p50 / poses.p50,
+            poses.p50 * WINDOWS_PER_MINUTE / 1e6
+        );
+        println!(
             "  targets: exact p99 ≤ 2 ms {}, ≥ 50× SQLite LIKE {}; all {} scan and SQLite answers equal the index's; {:.0} s in all",
             if exact99 <= 2000.0 { "met" } else { "MISSED" },
             if ratio_sqlite >= 50.0 { "met" } else { "MISSED" },
@@ -460,13 +480,28 @@ struct RangesFigures {
 /// five parts' keys as one body key, its length), windows keyed like a name's motion
 /// performed whole, of random lengths; the nearest teacher by [`RangeSearch::nearest`]
 /// against [`RangeSearch::scan_nearest`], the answers compared.
-fn ranges_bench(rng: &mut SmallRng, data: &Data, names: &[Name], bad: &mut Mismatches) -> RangesFigures {
-    let keyer = BodyKeyer::new(PARAMS, PartSites::default(), Ranges::default());
+///
+/// With `compare` poses, every key becomes the poses its levels stand for (each site's
+/// position a tenth of a metre per level, its orientation the Euler angles of its levels),
+/// compared with the default rotation weight and warp.
+fn ranges_bench(
+    rng: &mut SmallRng,
+    data: &Data,
+    names: &[Name],
+    bad: &mut Mismatches,
+    compare: Compare,
+) -> RangesFigures {
+    let mut keyer = BodyKeyer::new(PARAMS, PartSites::default(), Ranges::default());
+    keyer.compare = compare;
+    let shape = |levels: Vec<u8>| match compare {
+        Compare::Keys => BodyKey::levels(levels, None),
+        Compare::Poses => BodyKey { shape: Shape::Poses(poses_of_levels(&levels)), travel: None },
+    };
     let teachers: Vec<Exemplar> = (0..data.ids.len() / 5)
         .map(|c| {
             let (_, start, end) = data.takes[5 * c];
             let levels = (0..5).flat_map(|p| data.key(5 * c + p).iter().copied()).collect();
-            Exemplar::new(String::new(), BodyKey::levels(levels, None), end - start)
+            Exemplar::new(String::new(), shape(levels), end - start)
         })
         .collect();
     let search = RangeSearch::new(teachers, &keyer);
@@ -478,7 +513,7 @@ fn ranges_bench(rng: &mut SmallRng, data: &Data, names: &[Name], bad: &mut Misma
                 let (proto, variable) = &name.parts[e / l];
                 perturb(rng, proto[e % l], variable[e % l], e % l)
             });
-            (BodyKey::levels(key.collect(), None), rng.gen_range(20..90))
+            (shape(key.collect()), rng.gen_range(20..90))
         })
         .collect();
     let (mut fast, mut slow) = (Vec::new(), Vec::new());
@@ -495,6 +530,26 @@ fn ranges_bench(rng: &mut SmallRng, data: &Data, names: &[Name], bad: &mut Misma
     let (p50, p99) = percentiles(fast);
     let (scan_p50, _) = percentiles(slow);
     RangesFigures { teachers: search.exemplars().len(), p50, p99, scan_p50 }
+}
+
+/// The poses a body key of levels stands for: per site (`6n` levels), at each of the `n`
+/// points, a position of a tenth of a metre per level and the orientation of its three
+/// angles' levels.
+fn poses_of_levels(levels: &[u8]) -> Poses {
+    let (n, m) = (PARAMS.n, f32::from(PARAMS.m));
+    let angle = |l: u8| f32::from(l) * std::f32::consts::TAU / m;
+    let samples = levels
+        .chunks(PARAMS.per_site())
+        .flat_map(|site| {
+            (0..n).map(move |k| {
+                let e = |axis: usize| site[axis * n + k];
+                let pos = glam::Vec3::new(f32::from(e(0)), f32::from(e(1)), f32::from(e(2))) * 0.1;
+                let rot = glam::Quat::from_euler(glam::EulerRot::ZYX, angle(e(5)), angle(e(4)), angle(e(3)));
+                (pos, rot)
+            })
+        })
+        .collect();
+    Poses::new(n, samples).expect("n samples a site")
 }
 
 fn round1(x: f64) -> f64 {
