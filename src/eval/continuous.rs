@@ -48,7 +48,7 @@ pub enum ContinuousError {
 /// One name's line of the table.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ContinuousRow {
-    pub(super) name: String,
+    pub name: String,
     pub appearances: usize,
     pub retrieved: usize,
     pub correct: usize,
@@ -76,7 +76,7 @@ pub struct ContinuousReport {
 /// A truth range of a joined take.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Truth {
-    pub(super) name: String,
+    pub name: String,
     pub start: u64,
     pub end: u64,
 }
