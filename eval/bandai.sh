@@ -5,9 +5,10 @@
 # have count. `buyofu eval-folds` writes the label files (buyofu::eval::folds) to
 # target/eval-bandai/; BUYOFU_DATA overrides ../shared/data. Two tables per fold:
 # - `knn` and `nearest` with `buyofu eval`'s defaults (picked on Shorin-ryu, never on this data);
-# - `--clips`: the range search's comparison (keys or poses, and travel), the key setting,
-#   the comparison and the travel weight chosen on the teacher styles alone (four groups of
-#   three styles, each searched with the other three).
+# - `--clips`: the range search's comparison (and travel), the key setting and the travel
+#   weight chosen on the teacher styles alone (four groups of three styles, each searched with
+#   the other three); with `--compare keys` the keys, with `--compare teachers` keys or poses
+#   as the teacher styles choose.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data="${BUYOFU_DATA:-../shared/data}/bandai-namco-motion-1"
@@ -26,6 +27,9 @@ bin=target/release/buyofu
             --part body | grep -E '^(mode|recall)' || true
         teach_args=()
         for t in "$out/fold$k-teacher-g"*.tsv; do teach_args+=(--teacher "$t"); done
-        "$bin" eval --clips --choose --travel teachers --compare teachers "${teach_args[@]}" --database "$out/fold$k-database.tsv" \
-            2>/dev/null | grep -E '^(chosen|recall)' | sed 's/^/clips: /' || true
+        for compare in keys teachers; do
+            "$bin" eval --clips --choose --travel teachers --compare $compare "${teach_args[@]}" \
+                --database "$out/fold$k-database.tsv" 2>/dev/null | grep -E '^(chosen|recall)' |
+                sed "s/^/clips, compare $compare: /" || true
+        done
     done
