@@ -120,7 +120,7 @@ fn clips_compare_by_poses_and_the_teachers_choose_between_keys_and_poses() {
     let (p, _) = eval_as("--clips", &data, 2, &["--compare", "poses"]);
     assert!(p["key"].as_str().unwrap().contains("poses rotation=0.2 warp=1"), "{p}");
     assert!(p["recall"].as_f64().unwrap() > 0.75, "{p}");
-    let (c, stderr) = eval_as("--clips", &data, 2, &["--compare", "teachers", "--warp", "2"]);
+    let (c, stderr) = eval_as("--clips", &data, 2, &["--compare", "teachers", "--warp", "2", "--confusion"]);
     assert!(stderr.contains("setting 2 of 2"), "{stderr}");
     let sweep = c["sweep"].as_array().unwrap();
     assert!(sweep[0]["key"].as_str().unwrap().contains(" m=9 "), "{c}");
@@ -128,6 +128,14 @@ fn clips_compare_by_poses_and_the_teachers_choose_between_keys_and_poses() {
     let best = sweep.iter().map(|x| x["score"].as_f64().unwrap()).fold(f64::MIN, f64::max);
     assert_eq!(c["chosen"]["score"].as_f64().unwrap(), best, "{c}");
     assert_eq!(c["report"]["key"], c["chosen"]["key"], "{c}");
+    // The confusion matrix: every clip once, on the diagonal when named right.
+    let m = &c["confusion"];
+    let counts: Vec<Vec<u64>> = serde_json::from_value(m["counts"].clone()).unwrap();
+    let total: u64 = counts.iter().flatten().sum::<u64>()
+        + m["missed"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap()).sum::<u64>();
+    assert_eq!(total, 24, "{m}");
+    let diagonal: u64 = (0..counts.len()).map(|i| counts[i][i]).sum();
+    assert_eq!(diagonal as f64 / 24.0, c["report"]["recall"].as_f64().unwrap(), "{c}");
     let out = Command::new(env!("CARGO_BIN_EXE_buyofu"))
         .args(["eval", "--compare", "poses", "--teacher", "a.tsv", "--database", "b.tsv"])
         .output()

@@ -9,6 +9,7 @@
 //! teacher carries its name).
 
 use super::continuous::{key_text, keyer_of, load, score_hits, Clip, ContinuousError, ContinuousReport, Truth};
+use super::Confusion;
 use crate::pipeline::PipelineConfig;
 use crate::search::ranges::{BodyKey, BodyKeyer, Exemplar, RangeHit, RangeSearch};
 use crate::standardize::{StandardModel, UpperFrame};
@@ -34,13 +35,17 @@ fn key_files<'a>(files: &[&'a [Clip]], keyer: &BodyKeyer) -> Vec<Vec<Keyed<'a>>>
     files.iter().map(|f| f.iter().map(one).collect()).collect()
 }
 
-/// Table 1 of `database`'s keyed clips against `teachers`' (keyed by `keyer`, from `cfg`).
-fn table(
+/// A clip's true name and the name it was given (None: it could not be keyed).
+type Named<'a> = (&'a str, Option<String>);
+
+/// Table 1 of `database`'s keyed clips against `teachers`' (keyed by `keyer`, from `cfg`),
+/// and each clip's names.
+fn table<'a>(
     keyer: &BodyKeyer,
     teachers: &[&[Keyed<'_>]],
-    database: &[&[Keyed<'_>]],
+    database: &[&[Keyed<'a>]],
     cfg: &PipelineConfig,
-) -> Result<ContinuousReport, ContinuousError> {
+) -> Result<(ContinuousReport, Vec<Named<'a>>), ContinuousError> {
     let exemplars = teachers
         .iter()
         .flat_map(|t| t.iter())
@@ -51,21 +56,42 @@ fn table(
         return Err(ContinuousError::Setup("the teacher files give no motion to compare with".into()));
     }
     search.length_ratio = f32::INFINITY;
-    let (mut hits, mut truth, mut end) = (Vec::new(), Vec::new(), 0u64);
+    let (mut hits, mut truth, mut end, mut pairs) = (Vec::new(), Vec::new(), 0u64, Vec::new());
     for c in database.iter().flat_map(|d| d.iter()) {
         // Clips laid end to end, so that each is its own range of one virtual take.
         let t = Truth { name: c.name.to_string(), start: end, end: end + c.frames };
-        if let Some((e, distance)) = c.key.as_ref().and_then(|k| search.nearest(k, c.frames)) {
+        let found = c.key.as_ref().and_then(|k| search.nearest(k, c.frames));
+        if let Some((e, distance)) = found {
             let name = search.exemplars()[e].name.clone();
             let ok = name == t.name;
             hits.push((RangeHit { start: t.start, end: t.end, name, distance, spans: 1 }, ok));
         }
+        pairs.push((c.name, found.map(|(e, _)| search.exemplars()[e].name.clone())));
         truth.push(t);
         end += c.frames;
     }
     let mut r = score_hits(hits, &truth, 1.0);
     (r.takes, r.frames, r.key) = (database.len(), end, key_text(cfg));
-    Ok(r)
+    Ok((r, pairs))
+}
+
+/// The confusion matrix of clips named (true name, name found): every name either side,
+/// alphabetical; a clip that could not be keyed is missed.
+fn confusion(pairs: &[Named<'_>]) -> Confusion {
+    let mut names: Vec<String> =
+        pairs.iter().flat_map(|(t, f)| std::iter::once(t.to_string()).chain(f.clone())).collect();
+    names.sort();
+    names.dedup();
+    let at = |n: &str| names.binary_search_by(|x| x.as_str().cmp(n)).expect("listed above");
+    let mut counts = vec![vec![0; names.len()]; names.len()];
+    let mut missed = vec![0; names.len()];
+    for (t, f) in pairs {
+        match f {
+            Some(f) => counts[at(t)][at(f)] += 1,
+            None => missed[at(t)] += 1,
+        }
+    }
+    Confusion { mode: "clips".into(), part: "body".into(), names, counts, missed }
 }
 
 fn slices<T>(v: &[Vec<T>]) -> Vec<&[T]> {
@@ -73,14 +99,15 @@ fn slices<T>(v: &[Vec<T>]) -> Vec<&[T]> {
 }
 
 /// Table 1 of the database files' clips, each named by its nearest teacher motion among the
-/// teacher files' clips (keyed with `cfg`, travel weighed by `cfg.travel`).
+/// teacher files' clips (keyed with `cfg`, travel weighed by `cfg.travel`), and its confusion
+/// matrix (true name × name found).
 pub fn evaluate(
     teachers: &[PathBuf],
     database: &[PathBuf],
     cfg: &PipelineConfig,
     model: &StandardModel,
     mut progress: impl FnMut(&Path, usize),
-) -> Result<ContinuousReport, ContinuousError> {
+) -> Result<(ContinuousReport, Confusion), ContinuousError> {
     let t: Vec<Vec<Clip>> = teachers.iter().map(|p| load(p, cfg.upper_frame, model)).collect::<Result<_, _>>()?;
     let mut d = Vec::new();
     for p in database {
@@ -90,7 +117,8 @@ pub fn evaluate(
     }
     let keyer = keyer_of(cfg, model)?;
     let (t, d) = (key_files(&slices(&t), &keyer), key_files(&slices(&d), &keyer));
-    table(&keyer, &slices(&t), &slices(&d), cfg)
+    let (report, pairs) = table(&keyer, &slices(&t), &slices(&d), cfg)?;
+    Ok((report, confusion(&pairs)))
 }
 
 /// One candidate of [`choose`]: its key setting and its score on the teacher files.
@@ -130,7 +158,7 @@ pub fn choose(
         for (i, held) in keyed.iter().enumerate() {
             let others: Vec<&[Keyed<'_>]> =
                 keyed.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, t)| t.as_slice()).collect();
-            let r = table(&keyer, &others, &[held.as_slice()], cfg)?;
+            let (r, _) = table(&keyer, &others, &[held.as_slice()], cfg)?;
             sum += (r.recall + r.precision) / 2.0;
         }
         let line = Candidate { key: key_text(cfg), score: sum / files.len() as f64 };

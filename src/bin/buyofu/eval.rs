@@ -53,7 +53,8 @@ pub struct Args {
     /// Frame of head, arms and trunk: heading (default) or waist (the paper's).
     #[arg(long, default_value = "heading")]
     upper_frame: String,
-    /// Also print (or, with --json, emit) the confusion matrix: true name × searched name.
+    /// Also print (or, with --json, emit) the confusion matrix: true name × searched name
+    /// (--clips: × the name each clip was given).
     #[arg(long)]
     confusion: bool,
     /// One JSON object per table (and per confusion matrix) a line; with --choose one object per
@@ -110,7 +111,7 @@ pub struct Args {
     /// whole and named after its nearest teacher clip, whatever its length.
     /// With --choose: n, m, legs, arms (and with --travel teachers the travel weight) chosen
     /// on the teacher files alone, each teacher file searched with the others.
-    #[arg(long, conflicts_with_all = ["continuous", "confusion"])]
+    #[arg(long, conflicts_with = "continuous")]
     clips: bool,
     /// --clips, --continuous: how much the body's travel weighs beside the keys (mean level
     /// difference per m/s and per radian of turn; 0: the keys alone), or `teachers`: chosen
@@ -313,13 +314,25 @@ fn run_clips(a: &Args, base: PipelineConfig, keys: bool) -> anyhow::Result<ExitC
     } else {
         (0, None)
     };
-    let report = clips::evaluate(&a.teacher, &a.database, &candidates[best], &model, |path, n| {
+    let (report, confusion) = clips::evaluate(&a.teacher, &a.database, &candidates[best], &model, |path, n| {
         eprintln!("searched {}: {n} clips", path.display());
     })?;
+    let confusion = a.confusion.then_some(confusion);
     if a.json {
         match &sweep {
-            Some(s) => println!("{}", serde_json::json!({ "chosen": s[best], "sweep": s, "report": report })),
-            None => println!("{}", serde_json::to_string(&report)?),
+            Some(s) => {
+                let mut o = serde_json::json!({ "chosen": s[best], "sweep": s, "report": report });
+                if let Some(c) = &confusion {
+                    o["confusion"] = serde_json::to_value(c)?;
+                }
+                println!("{o}");
+            }
+            None => {
+                println!("{}", serde_json::to_string(&report)?);
+                if let Some(c) = &confusion {
+                    println!("{}", serde_json::to_string(c)?);
+                }
+            }
         }
         return Ok(ExitCode::SUCCESS);
     }
@@ -327,6 +340,9 @@ fn run_clips(a: &Args, base: PipelineConfig, keys: bool) -> anyhow::Result<ExitC
         println!("chosen on the teachers: {} (score {:.4})", s[best].key, s[best].score);
     }
     print_continuous(&report);
+    if let Some(c) = &confusion {
+        print_confusion(c);
+    }
     Ok(ExitCode::SUCCESS)
 }
 
