@@ -144,14 +144,15 @@ fn decode_rate(new_lexer: &dyn Fn() -> Box<dyn Lexer>, bytes: &[u8], passes: usi
 }
 
 fn codec(frames: usize, passes: usize, wall: bool, json: bool) -> anyhow::Result<ExitCode> {
-    // Flock: 15 birds, group mode, POSITION/ANGLES, ERC full scale.
+    // Flock: 15 birds, group mode, the daemon's default record format, ERC full scale.
     let birds: Vec<u8> = (2..=16).collect();
-    let layout = RecordLayout { format: Format::PositionAngles, button: false, group: true };
+    let format = flock::startup::FlockSetup::default().format;
+    let layout = RecordLayout { format, button: false, group: true };
     let codec = Codec::new(flock::FULL_SCALE_ERC_IN);
     let mut fbytes = Vec::with_capacity(frames * birds.len() * layout.len());
     for k in 0..frames {
         for (i, &a) in birds.iter().enumerate() {
-            codec.encode_record(&mut fbytes, Format::PositionAngles, &pose(i, k), Some(a), None);
+            codec.encode_record(&mut fbytes, format, &pose(i, k), Some(a), None);
         }
     }
     let flexer = FlockLexer::new(layout, codec, &birds)?;
@@ -191,7 +192,7 @@ fn codec(frames: usize, passes: usize, wall: bool, json: bool) -> anyhow::Result
                 "flock_fps": flock_fps.round(), "liberty_fps": liberty_fps.round(),
                 "flock_link_max_fps": flock_max, "liberty_link_max_fps": liberty_max,
                 "flock_ratio": flock_ratio.round(), "liberty_ratio": liberty_ratio.round(),
-                "clock": clock, "passes": passes,
+                "clock": clock, "passes": passes, "flock_format": format,
                 "flock_cpu_fps": flock.cpu_fps.round(), "liberty_cpu_fps": liberty.cpu_fps.round(),
                 "flock_wall_fps": flock.wall_fps.round(), "liberty_wall_fps": liberty.wall_fps.round(),
             })
@@ -203,7 +204,8 @@ fn codec(frames: usize, passes: usize, wall: bool, json: bool) -> anyhow::Result
              against the link's ceiling at {BAUD} baud (10 bits a byte):"
         );
         let (fw, lw) = (flock.wall_fps, liberty.wall_fps);
-        println!("  Flock 15 birds POSITION/ANGLES group: {flock_fps:>12.0} frames/s  link max {flock_max:>6.1}  ratio {flock_ratio:>9.0}×  (wall clock {fw:.0}/s)");
+        let name = serde_json::json!(format).as_str().unwrap_or_default().to_owned();
+        println!("  Flock 15 birds {name:<21} group: {flock_fps:>12.0} frames/s  link max {flock_max:>6.1}  ratio {flock_ratio:>9.0}×  (wall clock {fw:.0}/s)");
         println!("  Liberty 8 stations pos+Euler+count:   {liberty_fps:>12.0} frames/s  link max {liberty_max:>6.1}  ratio {liberty_ratio:>9.0}×  (wall clock {lw:.0}/s)");
     }
     Ok(ExitCode::SUCCESS)
