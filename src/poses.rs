@@ -245,7 +245,55 @@ mod tests {
         assert_eq!(a.distance(&a, PoseMetric { rotation: 1.0, warp: 2 }), Some(0.0));
     }
 
+    /// The least mean cost over every monotone alignment within the band, by brute force:
+    /// each path from (0, 0) to (n−1, n−1) by steps (1, 1), (1, 0), (0, 1), a diagonal step
+    /// counting its cell twice, over 2n.
+    fn brute(cost: &dyn Fn(usize, usize) -> f32, n: usize, w: usize) -> f32 {
+        fn walk(cost: &dyn Fn(usize, usize) -> f32, n: usize, w: usize, k: usize, l: usize, sum: f32, best: &mut f32) {
+            if k.abs_diff(l) > w {
+                return;
+            }
+            if (k, l) == (n - 1, n - 1) {
+                *best = best.min(sum);
+                return;
+            }
+            if k + 1 < n && l + 1 < n {
+                walk(cost, n, w, k + 1, l + 1, sum + 2.0 * cost(k + 1, l + 1), best);
+            }
+            if k + 1 < n {
+                walk(cost, n, w, k + 1, l, sum + cost(k + 1, l), best);
+            }
+            if l + 1 < n {
+                walk(cost, n, w, k, l + 1, sum + cost(k, l + 1), best);
+            }
+        }
+        let mut best = f32::INFINITY;
+        walk(cost, n, w, 0, 0, 2.0 * cost(0, 0), &mut best);
+        best / (2.0 * n as f32)
+    }
+
     proptest! {
+        #[test]
+        fn the_warped_distance_is_the_best_alignment_in_the_band(
+            xs in proptest::collection::vec((-1.0f32..1.0, -3.0f32..3.0), 12),
+            ys in proptest::collection::vec((-1.0f32..1.0, -3.0f32..3.0), 12),
+            n in proptest::sample::select(vec![2usize, 3, 4, 6]),
+            warp in 0usize..7, rotation in 0.0f32..1.0,
+        ) {
+            let p = |v: &[(f32, f32)]| {
+                Poses::new(n, v.iter().map(|&(x, a)| (Vec3::new(x, 0.5 * x, -x), Quat::from_rotation_z(a))).collect()).unwrap()
+            };
+            let (a, b) = (p(&xs), p(&ys));
+            let sites = 12 / n;
+            let cost = |k: usize, l: usize| {
+                (0..sites).map(|s| sample_distance(&a.samples[s * n + k], &b.samples[s * n + l], rotation)).sum::<f32>()
+                    / sites as f32
+            };
+            let want = brute(&cost, n, warp.min(n - 1));
+            let got = a.distance(&b, PoseMetric { rotation, warp }).unwrap();
+            prop_assert!((got - want).abs() < 1e-4, "{got} vs {want}");
+        }
+
         #[test]
         fn within_a_bound_is_the_distance_or_none_above_it(
             xs in proptest::collection::vec((-2.0f32..2.0, -3.0f32..3.0), 12),

@@ -170,10 +170,9 @@ fn search_online_and_offline(settings: &'static [(&'static str, &'static str)], 
     assert!(s.success(), "{s}");
     let db = rig.db.to_str().unwrap().to_string();
     let config = rig.config.to_str().unwrap().to_string();
-    let offline = |extra: &[&str]| -> Value {
-        let mut args = vec![
-            "--config", &config, "search", "--db", &db, "Age Uke", "--mode", "ranges", "--limit", "1000", "--json",
-        ];
+    let offline_with = |config: &str, extra: &[&str]| -> Value {
+        let mut args =
+            vec!["--config", config, "search", "--db", &db, "Age Uke", "--mode", "ranges", "--limit", "1000", "--json"];
         args.extend(extra);
         let out = Command::new(env!("CARGO_BIN_EXE_buyofu"))
             .args(&args)
@@ -183,9 +182,27 @@ fn search_online_and_offline(settings: &'static [(&'static str, &'static str)], 
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         serde_json::from_slice(&out.stdout).expect("one JSON object")
     };
+    let offline = |extra: &[&str]| offline_with(&config, extra);
     let t2s = t2.to_string();
     assert_eq!(offline(&["--take", &t2s]), online_take, "offline and online ranges differ (one take)");
     assert_eq!(offline(&[]), online_all, "offline and online ranges differ (every take)");
+    // The comparison is read from the file: the other one gives other distances.
+    let text = std::fs::read_to_string(&rig.config).unwrap();
+    let other = if text.contains("compare = \"poses\"") {
+        text.replace("compare = \"poses\"", "compare = \"keys\"")
+    } else {
+        text.replace("[pipeline]", "[pipeline]\ncompare = \"poses\"")
+    };
+    let other_path = rig.config.with_extension("other.toml");
+    std::fs::write(&other_path, other).unwrap();
+    let distances = |v: &Value| -> Vec<String> {
+        v["hits"].as_array().unwrap().iter().map(|h| h["distance"].to_string()).collect()
+    };
+    assert_ne!(
+        distances(&offline_with(other_path.to_str().unwrap(), &[])),
+        distances(&online_all),
+        "[pipeline] compare changes the distances"
+    );
     let out = Command::new(env!("CARGO_BIN_EXE_buyofu"))
         .args(["search", "--db", &db, "Age Uke", "--mode", "ranges", "--part", "legs", "--json"])
         .output()

@@ -299,7 +299,9 @@ impl RangeSearch {
             let bound = match best {
                 None => f32::INFINITY,
                 Some((d, _)) if d < t => continue,
-                Some((d, _)) => d - t,
+                // Rounding of `shape + t` scales with d: a margin of it, so that a tie is
+                // compared in full as the scan compares it.
+                Some((d, _)) => d - t + d.abs() * 1e-5,
             };
             if let Some(shape) = self.shape_within(&key.shape, &e.key.shape, bound) {
                 let d = shape + t;
@@ -378,9 +380,6 @@ impl RangeSearch {
     /// next) loses to the pair that fits both. `None`: every frame is explained by a window
     /// where one exists. Hits in take order.
     pub fn tile(&self, cuts: &[u64], windows: &[RangeHit], reject: Option<f32>) -> Vec<RangeHit> {
-        // Without a reject distance, a gap costs more than any window.
-        let farthest = windows.iter().map(|w| w.distance).fold(0.0f32, f32::max);
-        let gap = reject.unwrap_or(farthest + 1.0) as f64;
         let index = |c: u64| cuts.binary_search(&c).ok();
         let mut ending: Vec<Vec<(usize, usize)>> = vec![Vec::new(); cuts.len()];
         for (w, h) in windows.iter().enumerate() {
@@ -388,14 +387,23 @@ impl RangeSearch {
                 ending[j].push((i, w));
             }
         }
-        let mut cost = vec![0.0f64; cuts.len()];
+        // (frames no window explains, cost), compared in that order: with a reject distance
+        // a gap is paid in the cost and the first stays 0; without one, the fewest
+        // unexplained frames win whatever the windows' distances (in level or pose units).
+        let mut cost = vec![(0u64, 0.0f64); cuts.len()];
         let mut back: Vec<Option<usize>> = vec![None; cuts.len()];
         for j in 1..cuts.len() {
-            cost[j] = cost[j - 1] + gap * (cuts[j] - cuts[j - 1]) as f64;
+            let (gaps, c) = cost[j - 1];
+            let span = cuts[j] - cuts[j - 1];
+            cost[j] = match reject {
+                Some(r) => (gaps, c + f64::from(r) * span as f64),
+                None => (gaps + span, c),
+            };
             for &(i, w) in &ending[j] {
-                let c = cost[i] + windows[w].distance as f64 * (cuts[j] - cuts[i]) as f64;
-                if c < cost[j] {
-                    cost[j] = c;
+                let (gaps, c) = cost[i];
+                let with = (gaps, c + windows[w].distance as f64 * (cuts[j] - cuts[i]) as f64);
+                if with.0 < cost[j].0 || (with.0 == cost[j].0 && with.1 < cost[j].1) {
+                    cost[j] = with;
                     back[j] = Some(w);
                 }
             }
@@ -641,6 +649,34 @@ mod tests {
         let s = RangeSearch::new(vec![levels], &keyer);
         assert_eq!(s.nearest(&key, 30), None, "a key of levels is no teacher of poses");
         assert_eq!(s.scan_nearest(&key, 30), None);
+    }
+
+    #[test]
+    fn without_a_reject_distance_every_frame_a_window_covers_is_explained() {
+        // A near window over the first half, a far one over the whole: without a reject
+        // distance the whole is explained, whatever the distances' scale.
+        let keyer = BodyKeyer::new(KeyParams::new(2, 5).unwrap(), PartSites::default(), Ranges::default());
+        let s = RangeSearch::new(Vec::new(), &keyer);
+        let hit = |start, end, distance| RangeHit { start, end, name: String::new(), distance, spans: 1 };
+        for scale in [1.0f32, 100.0, 0.01] {
+            let windows = [hit(0, 10, 0.5 * scale), hit(0, 20, 3.0 * scale)];
+            assert_eq!(s.tile(&[0, 10, 20], &windows, None), vec![windows[1].clone()], "scale {scale}");
+            // With a reject distance the gap may win.
+            assert_eq!(s.tile(&[0, 10, 20], &windows, Some(2.0 * scale)), vec![windows[0].clone()]);
+        }
+    }
+
+    #[test]
+    fn ties_go_to_the_teacher_given_first_whatever_its_length() {
+        let keyer = BodyKeyer::new(KeyParams::new(2, 5).unwrap(), PartSites::default(), Ranges::default());
+        let len = keyer.angles().len();
+        let ex = |name: &str, frames| Exemplar::new(name.into(), BodyKey::levels(vec![1; len], None), frames);
+        // Given longer first: stored shortest first, the tie still goes to the longer.
+        let s = RangeSearch::new(vec![ex("long", 40), ex("short", 30)], &keyer);
+        let key = BodyKey::levels(vec![1; len], None);
+        let (i, d) = s.nearest(&key, 35).unwrap();
+        assert_eq!((s.exemplars()[i].name.as_str(), d), ("long", 0.0));
+        assert_eq!(s.scan_nearest(&key, 35), Some((i, d)));
     }
 
     #[test]

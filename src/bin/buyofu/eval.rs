@@ -95,7 +95,8 @@ pub struct Args {
     /// --continuous: the IoU a hit needs with a truth range of its name.
     #[arg(long, default_value_t = 0.5, requires = "continuous")]
     iou: f32,
-    /// --continuous: drop hits farther than this mean level difference; `teachers` (the
+    /// --continuous: drop hits farther than this distance (mean level difference, or with
+    /// poses the poses' distance); `teachers` (the
     /// default) chooses it on the teacher files alone (each ordered pair, one the teachers,
     /// the other joined and searched), `none` keeps every hit.
     #[arg(long, default_value = "teachers", requires = "continuous")]
@@ -128,12 +129,14 @@ pub struct Args {
     /// teacher files alone (as --travel teachers).
     #[arg(long, default_value = "keys")]
     compare: String,
-    /// --compare poses: what a radian between two orientations weighs beside a metre.
-    #[arg(long, default_value_t = buyofu::pipeline::DEFAULT_ROTATION)]
-    rotation: f32,
-    /// --compare poses or teachers: how many sample points a pose may be matched away from its own.
-    #[arg(long, default_value_t = buyofu::pipeline::DEFAULT_WARP)]
-    warp: usize,
+    /// --compare poses or teachers: what a radian between two orientations weighs beside a
+    /// metre [default: 0.2].
+    #[arg(long)]
+    rotation: Option<f32>,
+    /// --compare poses or teachers: how many sample points a pose may be matched away from
+    /// its own [default: 1].
+    #[arg(long)]
+    warp: Option<usize>,
 }
 
 /// The comparisons `--compare` asks for: each config of the key grid as `keys`, as `poses`
@@ -141,17 +144,22 @@ pub struct Args {
 /// (`teachers`, keys first).
 fn comparisons(a: &Args, configs: Vec<PipelineConfig>) -> anyhow::Result<Vec<PipelineConfig>> {
     let mut out = match a.compare.as_str() {
+        "keys" if a.rotation.is_some() || a.warp.is_some() => {
+            anyhow::bail!("--rotation and --warp weigh poses: add --compare poses or --compare teachers")
+        }
         "keys" => return Ok(configs),
         "poses" => Vec::new(),
         "teachers" => configs.clone(),
         x => anyhow::bail!("--compare {x}: keys, poses or teachers"),
     };
-    if !(a.rotation.is_finite() && a.rotation >= 0.0) {
-        anyhow::bail!("--rotation {}: a weight of 0 or more", a.rotation);
+    let rotation = a.rotation.unwrap_or(buyofu::pipeline::DEFAULT_ROTATION);
+    if !(rotation.is_finite() && rotation >= 0.0) {
+        anyhow::bail!("--rotation {rotation}: a weight of 0 or more");
     }
+    let warp = a.warp.unwrap_or(buyofu::pipeline::DEFAULT_WARP);
     let mut seen = std::collections::BTreeSet::new();
     for c in &configs {
-        let p = PipelineConfig { compare: Compare::Poses, rotation: a.rotation, warp: a.warp, ..c.clone() };
+        let p = PipelineConfig { compare: Compare::Poses, rotation, warp, ..c.clone() };
         if seen.insert(continuous::key_text(&p)) {
             out.push(p);
         }
