@@ -209,6 +209,12 @@ pub fn nearest_valid(get: impl Fn(u64) -> StdSample, i: u64, a: u64, b: u64) -> 
         .find(|s| s.valid)
 }
 
+/// The frame of sample point `k` of `n` (`n ≥ 2`) spread evenly over frames `a..=b`, rounded:
+/// where travel and poses sample a motion.
+pub fn point_frame(a: u64, b: u64, n: usize, k: usize) -> u64 {
+    a + ((k as f64 * (b - a) as f64 / (n - 1) as f64).round() as u64)
+}
+
 /// Resamples one site over frames `a..=b` to `n` points per element, appending
 /// `6n` values (X's n, then Y's, …, Rz's) to `values`. `get(i)` gives the site's sample of
 /// frame `i`; invalid samples are bridged from the nearest valid frame.

@@ -33,8 +33,8 @@ use serde::{Deserialize, Serialize};
 pub const BOTH_WINDOW_S: f32 = 0.2;
 
 /// The default weight of a radian against a metre when poses are compared: a fifth, so that
-/// a forearm turned a quarter of a turn weighs like a hand 0.3 m off on every axis (chosen after seeing
-/// the pre-cut Shorin-ryu figures; the evaluation chooses its own on the teachers).
+/// a forearm turned a quarter of a turn weighs like a hand 0.3 m off on every axis (chosen
+/// after seeing the pre-cut Shorin-ryu figures; the evaluation chooses its own on the teachers).
 pub const DEFAULT_ROTATION: f32 = 0.2;
 
 /// The default warp of poses compared: one sample point either way (chosen after seeing the

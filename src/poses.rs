@@ -13,7 +13,7 @@
 //! asked and `rekey` has nothing to store; the paper's keys stay what the index stores and
 //! what its modes compare.
 
-use crate::key::nearest_valid;
+use crate::key::{nearest_valid, point_frame};
 use crate::site::Site;
 use crate::standardize::StdSample;
 use glam::{Quat, Vec3};
@@ -27,32 +27,6 @@ pub enum Compare {
     Keys,
     /// The key sites' samples unquantized ([`Poses`]).
     Poses,
-}
-
-impl Compare {
-    pub fn name(self) -> &'static str {
-        match self {
-            Compare::Keys => "keys",
-            Compare::Poses => "poses",
-        }
-    }
-}
-
-impl std::str::FromStr for Compare {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Compare, String> {
-        match s {
-            "keys" => Ok(Compare::Keys),
-            "poses" => Ok(Compare::Poses),
-            _ => Err(format!("'{s}': keys or poses")),
-        }
-    }
-}
-
-impl std::fmt::Display for Compare {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
 }
 
 /// A motion's poses: `n` samples per site, sites in the order given, each sample's position
@@ -88,11 +62,10 @@ impl Poses {
         if b <= a || n < 2 {
             return None;
         }
-        let at = |k: usize| a + ((k as f64 * (b - a) as f64 / (n - 1) as f64).round() as u64);
         let mut out = Vec::new();
         for site in sites {
             for k in 0..n {
-                let s = nearest_valid(|i| get(i, site), at(k), a, b)?;
+                let s = nearest_valid(|i| get(i, site), point_frame(a, b, n, k), a, b)?;
                 out.push((s.pos, s.rot));
             }
         }

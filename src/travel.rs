@@ -12,7 +12,7 @@
 //!
 //! [`StdFrame::root`]: crate::standardize::StdFrame::root
 
-use crate::key::nearest_valid;
+use crate::key::{nearest_valid, point_frame};
 use crate::standardize::StdSample;
 use std::f32::consts::{PI, TAU};
 
@@ -46,14 +46,13 @@ impl Travel {
             return None;
         }
         let near = |i: u64| nearest_valid(&get, i, a, b);
-        let at = |k: usize| a + ((k as f64 * (b - a) as f64 / (n - 1) as f64).round() as u64);
         let first = near(a)?;
         let yaw0 = heading(&first);
         let (s0, c0) = yaw0.sin_cos();
         let mut out = vec![0.0f32; 3 * (n - 1)];
         let mut prev = (a, first);
         for k in 1..n {
-            let t = at(k);
+            let t = point_frame(a, b, n, k);
             let s = near(t)?;
             let d = s.pos - prev.1.pos;
             let dt = (t.saturating_sub(prev.0)).max(1) as f32 / fps;

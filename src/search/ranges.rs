@@ -277,8 +277,7 @@ impl RangeSearch {
                 };
                 self.sum_within(x, y, limit).map(|sum| sum as f32 / x.len().max(1) as f32)
             }
-            // A relative margin for rounding: the partial sums are the full sum's prefixes.
-            (Shape::Poses(x), Shape::Poses(y)) => x.distance_within(y, self.metric, bound * (1.0 + 1e-5) + 1e-6),
+            (Shape::Poses(x), Shape::Poses(y)) => x.distance_within(y, self.metric, bound),
             _ => None,
         }
     }
@@ -299,9 +298,9 @@ impl RangeSearch {
             let bound = match best {
                 None => f32::INFINITY,
                 Some((d, _)) if d < t => continue,
-                // Rounding of `shape + t` scales with d: a margin of it, so that a tie is
-                // compared in full as the scan compares it.
-                Some((d, _)) => d - t + d.abs() * 1e-5,
+                // A margin for rounding (of `shape + t`, and of the poses' partial sums)
+                // that scales with d, so that a tie is compared in full as the scan does.
+                Some((d, _)) => d - t + d.abs() * 1e-5 + 1e-6,
             };
             if let Some(shape) = self.shape_within(&key.shape, &e.key.shape, bound) {
                 let d = shape + t;
