@@ -5,10 +5,15 @@
 //! step to the left from one to the right, or a turn from standing: the body's own path is
 //! gone. Travel keeps it, from the same standardized frames ([`StdFrame::root`], so it is
 //! re-computed from the stored raw frames like the keys): at `n` points over the motion,
-//! as the keys sample it, the root's velocity between consecutive points in the heading the
-//! motion *starts* with (forward and left, metres per second of the standard model, so that
-//! a step is a step whatever the actor's size), and the heading's change since the start.
-//! Speed is not normalized away (the keys are): a run is a fast walk only by its speed.
+//! as the keys sample it, the root's velocity between consecutive points in the body's mean
+//! heading over the motion (forward and left, metres per second of the standard model, so
+//! that a step is a step whatever the actor's size), and the heading's change since the
+//! start. Speed is not normalized away (the keys are): a run is a fast walk only by its speed.
+//!
+//! Why the mean heading and not the first frame's: the waist turns with every stride (10–20°
+//! either way in a walk), so one frame's heading puts a stride's sway into the direction of
+//! travel, and a walk that drifts 20° to the side of where the body faces looked like one
+//! that goes straight. The mean over the motion's frames averages the sway out.
 //!
 //! [`StdFrame::root`]: crate::standardize::StdFrame::root
 
@@ -16,8 +21,9 @@ use crate::key::{nearest_valid, point_frame};
 use crate::standardize::StdSample;
 use std::f32::consts::{PI, TAU};
 
-/// A motion's travel: `n − 1` forward velocities, `n − 1` left velocities (m/s), then
-/// `n − 1` heading changes (radians in `(−π, π]`), one per interval between sample points.
+/// A motion's travel: `n − 1` forward and `n − 1` left velocities (m/s, in the mean
+/// heading), then `n − 1` heading changes (radians in `(−π, π]`), one per interval between
+/// sample points.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Travel(Box<[f32]>);
 
@@ -25,6 +31,24 @@ pub struct Travel(Box<[f32]>);
 fn heading(s: &StdSample) -> f32 {
     let f = s.rot * glam::Vec3::X;
     f.y.atan2(f.x)
+}
+
+/// The circular mean of the valid roots' headings over frames `a..=b`; None when no root
+/// is valid or they cancel.
+fn mean_heading(get: impl Fn(u64) -> StdSample, a: u64, b: u64) -> Option<f32> {
+    let (mut x, mut y) = (0.0f32, 0.0f32);
+    for i in a..=b {
+        let s = get(i);
+        if s.valid {
+            let f = s.rot * glam::Vec3::X;
+            let l = f.truncate().length();
+            if l > 1e-6 {
+                x += f.x / l;
+                y += f.y / l;
+            }
+        }
+    }
+    (x.hypot(y) > 1e-6).then(|| y.atan2(x))
 }
 
 /// `a` wrapped into `(−π, π]`.
@@ -39,7 +63,8 @@ fn wrap(a: f32) -> f32 {
 
 impl Travel {
     /// The travel over frames `a..=b` at `n` points (`n ≥ 2`), `get(i)` giving frame `i`'s
-    /// root sample; an invalid root is bridged from the nearest valid frame. None when no
+    /// root sample; an invalid root is bridged from the nearest valid frame. The mean heading
+    /// is over every valid frame (the first frame's heading if they cancel). None when no
     /// frame of the range has a valid root, or the range is a single frame.
     pub fn of(get: impl Fn(u64) -> StdSample, a: u64, b: u64, n: usize, fps: f32) -> Option<Travel> {
         if b <= a || n < 2 || fps.is_nan() || fps <= 0.0 {
@@ -48,7 +73,7 @@ impl Travel {
         let near = |i: u64| nearest_valid(&get, i, a, b);
         let first = near(a)?;
         let yaw0 = heading(&first);
-        let (s0, c0) = yaw0.sin_cos();
+        let (s0, c0) = mean_heading(&get, a, b).unwrap_or(yaw0).sin_cos();
         let mut out = vec![0.0f32; 3 * (n - 1)];
         let mut prev = (a, first);
         for k in 1..n {
@@ -109,7 +134,7 @@ mod tests {
     }
 
     #[test]
-    fn forward_back_left_and_right_differ_and_are_measured_in_the_starting_heading() {
+    fn forward_back_left_and_right_differ_and_are_measured_in_the_mean_heading() {
         let yaw = 1.1f32;
         let (fwd, left) = (Vec3::new(yaw.cos(), yaw.sin(), 0.0), Vec3::new(-yaw.sin(), yaw.cos(), 0.0));
         let t = travel(&walk(Vec3::new(3.0, -2.0, 0.9), yaw, fwd * 1.5, 0.0, 91), 4);
@@ -123,6 +148,33 @@ mod tests {
         assert!((t.distance(&back).unwrap() - 1.0).abs() < 1e-3, "3 of 9 values differ by 3 m/s");
         assert!((side.values()[3] - 1.5).abs() < 1e-3);
         assert!(t.distance(&side).unwrap() > 0.9);
+    }
+
+    #[test]
+    fn a_strides_sway_is_not_a_direction_but_a_drift_is() {
+        // Walking along +x at 1.2 m/s for 3 s, the waist swaying ±0.3 rad once a second,
+        // starting at any phase of the sway, with the body facing `off` away from the path.
+        let swaying = |phase: f32, off: f32| -> Vec<StdSample> {
+            (0..91)
+                .map(|i| {
+                    let t = i as f32 / 30.0;
+                    let yaw = off + 0.3 * (TAU * t + phase).sin();
+                    StdSample { pos: Vec3::X * 1.2 * t, rot: Quat::from_rotation_z(yaw), valid: true }
+                })
+                .collect()
+        };
+        for phase in [0.0, 1.0, PI / 2.0, 4.0] {
+            let t = travel(&swaying(phase, 0.0), 4);
+            for k in 0..3 {
+                assert!((t.values()[k] - 1.2).abs() < 0.02, "phase {phase}: {:?}", t.values());
+                assert!(t.values()[3 + k].abs() < 0.02, "phase {phase}: {:?}", t.values());
+            }
+            // Facing 20° to the left of the path, the path goes to the right.
+            let drift = travel(&swaying(phase, 0.35), 4);
+            for k in 0..3 {
+                assert!((drift.values()[3 + k] + 1.2 * 0.35f32.sin()).abs() < 0.02, "{:?}", drift.values());
+            }
+        }
     }
 
     #[test]
