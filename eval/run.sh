@@ -85,16 +85,20 @@ if [ -d "$data" ]; then
   done
   # Continuous (issue 12): each rotation's database session joined into one take, boundaries
   # detected, names searched as time ranges, IoU >= 0.5; reject distance chosen on the teachers.
-  echo "== Shorin-ryu, continuous takes (buyofu eval --continuous --choose --travel teachers --grid-travel 0,0.5,1: key, travel weight and reject chosen on the teachers, IoU >= 0.5)"
-  : > "$tmp/cont"
-  for rot in "1 2 3" "1 3 2" "2 3 1"; do
-    set -- $rot
-    echo "continuous: choosing for database session $3 on sessions $1 and $2 ..." >&2
-    printf '%s\t%s,%s\t' "$3" "$1" "$2" >> "$tmp/cont"
-    "$bin" eval --continuous --choose --travel teachers --grid-travel 0,0.5,1 --json --teacher "$tmp/shorin$1.tsv" \
-      --teacher "$tmp/shorin$2.tsv" --database "$tmp/shorin$3.tsv" 2>/dev/null >> "$tmp/cont"
-  done
-  python3 - "$tmp/cont" <<'PY'
+  # Twice: the keys alone (session 5's protocol), then keys or poses as the teachers choose.
+  continuous() {
+    echo "== Shorin-ryu, continuous takes (buyofu eval --continuous --choose --travel teachers $*: key, travel weight and reject chosen on the teachers, IoU >= 0.5)"
+    : > "$tmp/cont"
+    for rot in "1 2 3" "1 3 2" "2 3 1"; do
+      set -- $rot "$@"
+      echo "continuous: choosing for database session $3 on sessions $1 and $2 ..." >&2
+      printf '%s\t%s,%s\t' "$3" "$1" "$2" >> "$tmp/cont"
+      local a=$1 b=$2 c=$3
+      shift 3
+      "$bin" eval --continuous --choose --travel teachers "$@" --json --teacher "$tmp/shorin$a.tsv" \
+        --teacher "$tmp/shorin$b.tsv" --database "$tmp/shorin$c.tsv" 2>/dev/null >> "$tmp/cont"
+    done
+    python3 - "$tmp/cont" <<'PY'
 import json, sys
 rows = [line.split("\t", 2) for line in open(sys.argv[1])]
 print(f"{'db':<3} {'teachers':<9} {'recall':>6} {'prec.':>6} {'mAP':>6} {'reject':>7}  chosen key")
@@ -105,6 +109,9 @@ for db, teachers, js in rows:
 mean = lambda k: sum(json.loads(js)["report"][k] for _, _, js in rows) / len(rows)
 print(f"{'mean':<13} {mean('recall'):>6.3f} {mean('precision'):>6.3f} {mean('map'):>6.3f}")
 PY
+  }
+  continuous --grid-travel 0,0.5,1
+  continuous --compare teachers --grid-travel 0,0.25,0.5,1
   # Pre-cut clips through the range search (buyofu::eval::clips): the key setting, the travel
   # weight and the comparison (keys or poses) chosen on the teacher sessions (each searched
   # with the other as teachers).

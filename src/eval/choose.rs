@@ -7,6 +7,7 @@
 //! one ([`rank`]). [`choose`] is given the teacher files only, never the database's: whatever
 //! the real evaluation later searches takes no part in the choice.
 
+use super::parallel::ordered_map;
 use super::{mode_text, parse_mode, prepare, EvalError, Target};
 use crate::pipeline::PipelineConfig;
 use crate::search::Mode;
@@ -303,8 +304,8 @@ pub fn choose(
     let pairs: Vec<(&PathBuf, &PathBuf)> =
         distinct.iter().flat_map(|&a| distinct.iter().filter(move |&&b| b != a).map(move |&b| (a, b))).collect();
     let start = Instant::now();
-    let mut sweep = Vec::with_capacity(keys.len() * grid.modes.len());
-    for (key_rank, key) in keys.iter().enumerate() {
+    // Each key setting's mean score per mode, the settings side by side.
+    let score = |key: &KeySetting| -> Result<Vec<f64>, ChooseError> {
         let cfg = key.apply(base);
         let mut sums = vec![0.0; grid.modes.len()];
         for &(a, b) in &pairs {
@@ -323,10 +324,17 @@ pub fn choose(
             }
         }
         let count = (pairs.len() * targets.len()) as f64;
-        for (mode_rank, (&mode, sum)) in grid.modes.iter().zip(sums).enumerate() {
-            sweep.push(Scored { key: key.clone(), mode, score: sum / count, mode_rank, key_rank });
+        Ok(sums.into_iter().map(|s| s / count).collect())
+    };
+    let scores = ordered_map(&keys, score, |key_rank, _| {
+        let key = &keys[key_rank];
+        progress(Progress { done: key_rank + 1, total: keys.len(), key, elapsed: start.elapsed() })
+    });
+    let mut sweep = Vec::with_capacity(keys.len() * grid.modes.len());
+    for (key_rank, (key, scores)) in keys.iter().zip(scores).enumerate() {
+        for (mode_rank, (&mode, score)) in grid.modes.iter().zip(scores?).enumerate() {
+            sweep.push(Scored { key: key.clone(), mode, score, mode_rank, key_rank });
         }
-        progress(Progress { done: key_rank + 1, total: keys.len(), key, elapsed: start.elapsed() });
     }
     rank(&mut sweep);
     Ok(Choice { sweep, pairs: pairs.len() })

@@ -9,6 +9,7 @@
 //! teacher carries its name).
 
 use super::continuous::{key_text, keyer_of, load, score_hits, Clip, ContinuousError, ContinuousReport, Truth};
+use super::parallel::ordered_map;
 use super::Confusion;
 use crate::pipeline::PipelineConfig;
 use crate::search::ranges::{BodyKey, BodyKeyer, Exemplar, RangeHit, RangeSearch};
@@ -132,7 +133,8 @@ pub struct Candidate {
 /// travel weights) scored by leave-one-file-out (each teacher file searched with the others
 /// as teachers; score: the mean of (recall + precision) / 2); the best wins, ties to the
 /// earlier candidate (list the keys alone before any travel). Returns its index and every
-/// candidate's line; `progress` hears each. The files are read once.
+/// candidate's line; `progress` hears each, in order. The files are read once, and the
+/// candidates scored side by side ([`ordered_map`]).
 pub fn choose(
     teachers: &[PathBuf],
     candidates: &[PipelineConfig],
@@ -143,13 +145,13 @@ pub fn choose(
         return Err(ContinuousError::Setup("choosing on the teacher files needs 2 or more of them".into()));
     }
     let mut loaded: Vec<(UpperFrame, Vec<Vec<Clip>>)> = Vec::new();
-    let mut lines = Vec::new();
-    let mut best: Option<(usize, f64)> = None;
-    for (c, cfg) in candidates.iter().enumerate() {
+    for cfg in candidates {
         if !loaded.iter().any(|(u, _)| *u == cfg.upper_frame) {
             let files = teachers.iter().map(|p| load(p, cfg.upper_frame, model)).collect::<Result<_, _>>()?;
             loaded.push((cfg.upper_frame, files));
         }
+    }
+    let score = |cfg: &PipelineConfig| -> Result<Candidate, ContinuousError> {
         let files = &loaded.iter().find(|(u, _)| *u == cfg.upper_frame).expect("loaded above").1;
         // Each file keyed once for this setting, then searched with the others.
         let keyer = keyer_of(cfg, model)?;
@@ -161,8 +163,17 @@ pub fn choose(
             let (r, _) = table(&keyer, &others, &[held.as_slice()], cfg)?;
             sum += (r.recall + r.precision) / 2.0;
         }
-        let line = Candidate { key: key_text(cfg), score: sum / files.len() as f64 };
-        progress(&line);
+        Ok(Candidate { key: key_text(cfg), score: sum / files.len() as f64 })
+    };
+    let scored = ordered_map(candidates, score, |_, line| {
+        if let Ok(line) = line {
+            progress(line)
+        }
+    });
+    let mut lines = Vec::new();
+    let mut best: Option<(usize, f64)> = None;
+    for (c, line) in scored.into_iter().enumerate() {
+        let line = line?;
         if best.is_none_or(|(_, b)| line.score > b + 1e-9) {
             best = Some((c, line.score));
         }

@@ -11,6 +11,7 @@
 //! and precision over all, average precision per name (over its hits ranked by distance,
 //! divided by its appearances) and their mean.
 
+use super::parallel::ordered_map;
 use crate::frame::Frame;
 use crate::labels::{self, LabelError, LabelRow};
 use crate::name::Name;
@@ -390,7 +391,8 @@ pub struct Candidate {
 
 /// The key setting chosen on the teacher files alone: each of `candidates` scored by
 /// leave-one-teacher-out (its best reject distance, [`best_reject`]); the best wins, ties
-/// to the earlier one. Returns its index and every candidate's line; `progress` hears each.
+/// to the earlier one. Returns its index and every candidate's line; `progress` hears each,
+/// in order. The candidates are scored side by side ([`ordered_map`]).
 pub fn choose(
     teachers: &[PathBuf],
     candidates: &[PipelineConfig],
@@ -399,16 +401,23 @@ pub fn choose(
     w: Windows,
     mut progress: impl FnMut(&Candidate),
 ) -> Result<(usize, Vec<Candidate>), ContinuousError> {
-    let mut lines = Vec::new();
-    let mut best: Option<(usize, f64)> = None;
-    for (i, cfg) in candidates.iter().enumerate() {
+    let score = |cfg: &PipelineConfig| -> Result<Candidate, ContinuousError> {
         let keyer = keyer_of(cfg, model)?;
         let runs = Setting { keyer: &keyer, cfg, model, w }.teacher_runs(teachers, &mut |_, _| {})?;
         let (reject, score) = best_reject(&runs, min_iou);
-        let c = Candidate { key: key_text(cfg), score, reject };
-        progress(&c);
-        if best.is_none_or(|(_, s)| score > s + 1e-9) {
-            best = Some((i, score));
+        Ok(Candidate { key: key_text(cfg), score, reject })
+    };
+    let scored = ordered_map(candidates, score, |_, c| {
+        if let Ok(c) = c {
+            progress(c)
+        }
+    });
+    let mut lines = Vec::new();
+    let mut best: Option<(usize, f64)> = None;
+    for (i, c) in scored.into_iter().enumerate() {
+        let c = c?;
+        if best.is_none_or(|(_, s)| c.score > s + 1e-9) {
+            best = Some((i, c.score));
         }
         lines.push(c);
     }

@@ -27,6 +27,7 @@ pub mod choose;
 pub mod clips;
 pub mod continuous;
 pub mod folds;
+pub mod parallel;
 
 /// A mode as `buyofu eval` reads it: [`Mode`]'s text, and `ranked` alone for `ranked` with K =
 /// each name's appearances (R), kept as `Mode::Ranked(0)`.

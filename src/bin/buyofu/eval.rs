@@ -127,8 +127,8 @@ pub struct Args {
     /// (the paper's keys, mean level difference), `poses` (the key sites' samples unquantized,
     /// buyofu::poses), or `teachers`: both tried with every other setting, chosen on the
     /// teacher files alone (as --travel teachers).
-    #[arg(long, default_value = "keys")]
-    compare: String,
+    #[arg(long, value_enum, default_value_t = CompareArg::Keys)]
+    compare: CompareArg,
     /// --compare poses or teachers: what a radian between two orientations weighs beside a
     /// metre [default: 0.2].
     #[arg(long)]
@@ -139,18 +139,25 @@ pub struct Args {
     warp: Option<usize>,
 }
 
+/// `--compare`: keys, poses, or either as the teacher files choose.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum CompareArg {
+    Keys,
+    Poses,
+    Teachers,
+}
+
 /// The comparisons `--compare` asks for: each config of the key grid as `keys`, as `poses`
 /// (m does not matter to poses, so settings differing only in m are tried once), or both
 /// (`teachers`, keys first).
 fn comparisons(a: &Args, configs: Vec<PipelineConfig>) -> anyhow::Result<Vec<PipelineConfig>> {
-    let mut out = match a.compare.as_str() {
-        "keys" if a.rotation.is_some() || a.warp.is_some() => {
+    let mut out = match a.compare {
+        CompareArg::Keys if a.rotation.is_some() || a.warp.is_some() => {
             anyhow::bail!("--rotation and --warp weigh poses: add --compare poses or --compare teachers")
         }
-        "keys" => return Ok(configs),
-        "poses" => Vec::new(),
-        "teachers" => configs.clone(),
-        x => anyhow::bail!("--compare {x}: keys, poses or teachers"),
+        CompareArg::Keys => return Ok(configs),
+        CompareArg::Poses => Vec::new(),
+        CompareArg::Teachers => configs.clone(),
     };
     let rotation = a.rotation.unwrap_or(buyofu::pipeline::DEFAULT_ROTATION);
     if !(rotation.is_finite() && rotation >= 0.0) {
@@ -208,10 +215,10 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
     if travel.is_none() && !(a.clips || (a.continuous && a.choose)) {
         anyhow::bail!("--travel teachers needs --clips or --continuous --choose");
     }
-    if a.compare == "teachers" && !(a.clips || (a.continuous && a.choose)) {
+    if a.compare == CompareArg::Teachers && !(a.clips || (a.continuous && a.choose)) {
         anyhow::bail!("--compare teachers needs --clips or --continuous --choose");
     }
-    if a.compare != "keys" && !(a.clips || a.continuous) {
+    if a.compare != CompareArg::Keys && !(a.clips || a.continuous) {
         anyhow::bail!("--compare: only --clips and --continuous compare by poses");
     }
     if a.choose && a.continuous {
