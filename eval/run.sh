@@ -158,3 +158,8 @@ table "synthetic kata, default key (n=8 m=9, both feet, hand+forearm; picked on 
 # Bandai Namco, pre-cut, leave-styles-out (issue 12): default key, and --clips chosen on the
 # teacher styles.
 "$root/eval/bandai.sh"
+
+# The boundary detector on the synthetic katas and on the joined Shorin-ryu clips (issue 12,
+# item 5: recall of the clip joins, `pooled`, at ±5 frames of 30 fps).
+echo "== boundary detector (buyofu eval-boundaries: per part and pooled, ±5 frames)"
+BUYOFU_DATA="$data" "$bin" eval-boundaries
