@@ -19,6 +19,10 @@ use std::str::FromStr;
 /// Elements per site: X, Y, Z, Rx, Ry, Rz.
 pub const ELEMENTS: usize = 6;
 
+/// The most sample points a key may have: bounds the per-comparison work and lets the
+/// comparisons keep their rows on the stack.
+pub const MAX_N: usize = 64;
+
 /// `n` sample points and `m` levels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct KeyParams {
@@ -40,7 +44,7 @@ pub enum KeyError {
 
 impl KeyParams {
     pub fn new(n: usize, m: u8) -> Result<KeyParams, KeyError> {
-        if !(2..=64).contains(&n) {
+        if !(2..=MAX_N).contains(&n) {
             return Err(KeyError::BadN(n));
         }
         if !(2..=26).contains(&m) {

@@ -13,7 +13,7 @@
 //! asked and `rekey` has nothing to store; the paper's keys stay what the index stores and
 //! what its modes compare.
 
-use crate::key::{nearest_valid, point_frame};
+use crate::key::{nearest_valid, point_frame, MAX_N};
 use crate::site::Site;
 use crate::standardize::StdSample;
 use glam::{Quat, Vec3};
@@ -59,7 +59,7 @@ impl Poses {
         sites: impl IntoIterator<Item = Site>,
         n: usize,
     ) -> Option<Poses> {
-        if b <= a || n < 2 {
+        if b <= a || !(2..=MAX_N).contains(&n) {
             return None;
         }
         let mut out = Vec::new();
@@ -73,9 +73,10 @@ impl Poses {
     }
 
     /// Poses of samples already taken (position, orientation), `n` per site, in the layout
-    /// of [`Poses::of`]. None when `n` is 0 or does not divide the samples.
+    /// of [`Poses::of`]. None when `n` is 0, over [`MAX_N`] or does not divide the samples.
     pub fn new(n: usize, samples: Vec<(Vec3, Quat)>) -> Option<Poses> {
-        (n > 0 && samples.len() % n == 0).then(|| Poses { n, samples: samples.into_boxed_slice() })
+        let fits = (1..=MAX_N).contains(&n) && samples.len() % n == 0;
+        fits.then(|| Poses { n, samples: samples.into_boxed_slice() })
     }
 
     /// Samples held.
@@ -115,7 +116,9 @@ impl Poses {
         // when the alignment is the diagonal, never more than it.
         let limit = bound * 2.0 * n as f32;
         let w = metric.warp.min(n - 1);
-        let (mut prev, mut row) = (vec![f32::INFINITY; n], vec![f32::INFINITY; n]);
+        // Two rows on the stack: no allocation per comparison (n ≤ MAX_N by construction).
+        let (mut prev_buf, mut row_buf) = ([f32::INFINITY; MAX_N], [f32::INFINITY; MAX_N]);
+        let (mut prev, mut row) = (&mut prev_buf[..n], &mut row_buf[..n]);
         for k in 0..n {
             row.fill(f32::INFINITY);
             for l in k.saturating_sub(w)..=(k + w).min(n - 1) {
@@ -200,6 +203,18 @@ mod tests {
         let get = |i: u64, s: Site| m[i as usize][usize::from(s == Site::RightFoot)];
         assert!(Poses::of(get, 0, 30, [Site::RightHand, Site::RightFoot], 3).is_none());
         assert!(Poses::of(get, 4, 4, [Site::RightHand], 3).is_none());
+    }
+
+    #[test]
+    fn a_key_s_most_sample_points_compare_and_more_are_refused() {
+        let still = |n: usize| Poses::new(n, vec![(Vec3::ZERO, Quat::IDENTITY); n]);
+        let most = still(MAX_N).unwrap();
+        let warp = PoseMetric { rotation: 1.0, warp: 2 };
+        assert_eq!(most.distance(&most, warp), Some(0.0));
+        assert!(still(MAX_N + 1).is_none());
+        let m = motion(200);
+        let get = |i: u64, s: Site| m[i as usize][usize::from(s == Site::RightFoot)];
+        assert!(Poses::of(get, 0, 199, [Site::RightHand], MAX_N + 1).is_none());
     }
 
     #[test]
