@@ -11,6 +11,9 @@
 # Then Shorin-ryu with the settings chosen per rotation on its two teacher sessions only
 # (`buyofu eval --choose`, default grid, body): per rotation the chosen setting and the database
 # session's recall/precision, and the mean.
+# Then issue 12's tables: Shorin-ryu's continuous takes (settings, travel and reject distance
+# chosen on the teachers; keys, then keys or poses), the pre-cut clips through the range search,
+# the Bandai Namco leave-styles-out folds (eval/bandai.sh) and the boundary detector.
 # Usage: eval/run.sh [MODE...] (default: exact within:1 within:2 ranked nearest knn knn:3)
 set -euo pipefail
 cd "$(dirname "$0")"
