@@ -96,10 +96,11 @@ if [ -d "$data" ]; then
       set -- $rot "$@"
       echo "continuous: choosing for database session $3 on sessions $1 and $2 ..." >&2
       printf '%s\t%s,%s\t' "$3" "$1" "$2" >> "$tmp/cont"
-      local a=$1 b=$2 c=$3
+      local a=$1 b=$2 c=$3 t0=$SECONDS
       shift 3
       "$bin" eval --continuous --choose --travel teachers "$@" --json --teacher "$tmp/shorin$a.tsv" \
         --teacher "$tmp/shorin$b.tsv" --database "$tmp/shorin$c.tsv" 2>/dev/null >> "$tmp/cont"
+      echo "continuous: database session $c done in $((SECONDS - t0)) s" >&2
     done
     python3 - "$tmp/cont" <<'PY'
 import json, sys
