@@ -27,28 +27,22 @@ use std::f32::consts::{PI, TAU};
 #[derive(Clone, Debug, PartialEq)]
 pub struct Travel(Box<[f32]>);
 
+/// Where a root sample faces, on the floor (its rotation's +X, the vertical dropped).
+fn facing(s: &StdSample) -> glam::Vec2 {
+    (s.rot * glam::Vec3::X).truncate()
+}
+
 /// The heading (about +Z) of a root sample's rotation.
 fn heading(s: &StdSample) -> f32 {
-    let f = s.rot * glam::Vec3::X;
+    let f = facing(s);
     f.y.atan2(f.x)
 }
 
 /// The circular mean of the valid roots' headings over frames `a..=b`; None when no root
 /// is valid or they cancel.
 fn mean_heading(get: impl Fn(u64) -> StdSample, a: u64, b: u64) -> Option<f32> {
-    let (mut x, mut y) = (0.0f32, 0.0f32);
-    for i in a..=b {
-        let s = get(i);
-        if s.valid {
-            let f = s.rot * glam::Vec3::X;
-            let l = f.truncate().length();
-            if l > 1e-6 {
-                x += f.x / l;
-                y += f.y / l;
-            }
-        }
-    }
-    (x.hypot(y) > 1e-6).then(|| y.atan2(x))
+    let sum: glam::Vec2 = (a..=b).map(&get).filter(|s| s.valid).map(|s| facing(&s).normalize_or_zero()).sum();
+    (sum.length() > 1e-6).then(|| sum.y.atan2(sum.x))
 }
 
 /// `a` wrapped into `(−π, π]`.

@@ -9,7 +9,7 @@
 //! teacher carries its name).
 
 use super::continuous::{key_text, keyer_of, load, score_hits, Clip, ContinuousError, ContinuousReport, Truth};
-use super::parallel::ordered_map;
+use super::parallel::best_of;
 use super::Confusion;
 use crate::pipeline::PipelineConfig;
 use crate::search::ranges::{BodyKey, BodyKeyer, Exemplar, RangeHit, RangeSearch};
@@ -134,12 +134,12 @@ pub struct Candidate {
 /// as teachers; score: the mean of (recall + precision) / 2); the best wins, ties to the
 /// earlier candidate (list the keys alone before any travel). Returns its index and every
 /// candidate's line; `progress` hears each, in order. The files are read once, and the
-/// candidates scored side by side ([`ordered_map`]).
+/// candidates scored side by side ([`best_of`]).
 pub fn choose(
     teachers: &[PathBuf],
     candidates: &[PipelineConfig],
     model: &StandardModel,
-    mut progress: impl FnMut(&Candidate),
+    progress: impl FnMut(&Candidate),
 ) -> Result<(usize, Vec<Candidate>), ContinuousError> {
     if teachers.len() < 2 {
         return Err(ContinuousError::Setup("choosing on the teacher files needs 2 or more of them".into()));
@@ -165,20 +165,7 @@ pub fn choose(
         }
         Ok(Candidate { key: key_text(cfg), score: sum / files.len() as f64 })
     };
-    let scored = ordered_map(candidates, score, |_, line| {
-        if let Ok(line) = line {
-            progress(line)
-        }
-    });
-    let mut lines = Vec::new();
-    let mut best: Option<(usize, f64)> = None;
-    for (c, line) in scored.into_iter().enumerate() {
-        let line = line?;
-        if best.is_none_or(|(_, b)| line.score > b + 1e-9) {
-            best = Some((c, line.score));
-        }
-        lines.push(line);
-    }
-    let (c, _) = best.ok_or_else(|| ContinuousError::Setup("no setting to choose from".into()))?;
+    let (best, lines) = best_of(candidates, score, |c| c.score, progress)?;
+    let c = best.ok_or_else(|| ContinuousError::Setup("no setting to choose from".into()))?;
     Ok((c, lines))
 }

@@ -11,7 +11,7 @@
 //! and precision over all, average precision per name (over its hits ranked by distance,
 //! divided by its appearances) and their mean.
 
-use super::parallel::ordered_map;
+use super::parallel::best_of;
 use crate::frame::Frame;
 use crate::labels::{self, LabelError, LabelRow};
 use crate::name::Name;
@@ -392,14 +392,14 @@ pub struct Candidate {
 /// The key setting chosen on the teacher files alone: each of `candidates` scored by
 /// leave-one-teacher-out (its best reject distance, [`best_reject`]); the best wins, ties
 /// to the earlier one. Returns its index and every candidate's line; `progress` hears each,
-/// in order. The candidates are scored side by side ([`ordered_map`]).
+/// in order. The candidates are scored side by side ([`best_of`]).
 pub fn choose(
     teachers: &[PathBuf],
     candidates: &[PipelineConfig],
     model: &StandardModel,
     min_iou: f32,
     w: Windows,
-    mut progress: impl FnMut(&Candidate),
+    progress: impl FnMut(&Candidate),
 ) -> Result<(usize, Vec<Candidate>), ContinuousError> {
     let score = |cfg: &PipelineConfig| -> Result<Candidate, ContinuousError> {
         let keyer = keyer_of(cfg, model)?;
@@ -407,21 +407,8 @@ pub fn choose(
         let (reject, score) = best_reject(&runs, min_iou);
         Ok(Candidate { key: key_text(cfg), score, reject })
     };
-    let scored = ordered_map(candidates, score, |_, c| {
-        if let Ok(c) = c {
-            progress(c)
-        }
-    });
-    let mut lines = Vec::new();
-    let mut best: Option<(usize, f64)> = None;
-    for (i, c) in scored.into_iter().enumerate() {
-        let c = c?;
-        if best.is_none_or(|(_, s)| c.score > s + 1e-9) {
-            best = Some((i, c.score));
-        }
-        lines.push(c);
-    }
-    let (i, _) = best.ok_or_else(|| ContinuousError::Setup("no key setting to choose from".into()))?;
+    let (best, lines) = best_of(candidates, score, |c| c.score, progress)?;
+    let i = best.ok_or_else(|| ContinuousError::Setup("no key setting to choose from".into()))?;
     Ok((i, lines))
 }
 

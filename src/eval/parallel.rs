@@ -45,6 +45,32 @@ pub fn ordered_map<T: Sync, R: Send>(
     out.into_iter().map(|r| r.expect("every item is mapped once")).collect()
 }
 
+/// The best of `items`, scored side by side: `f` of every item ([`ordered_map`]), `progress`
+/// hearing each success in the items' order; the highest `score` wins, a tie (within 1e-9)
+/// going to the earlier item. Returns the winner's index (None: no items) and every result,
+/// or the first error in the items' order.
+pub fn best_of<T: Sync, C: Send, E: Send>(
+    items: &[T],
+    f: impl Fn(&T) -> Result<C, E> + Sync,
+    score: impl Fn(&C) -> f64,
+    mut progress: impl FnMut(&C),
+) -> Result<(Option<usize>, Vec<C>), E> {
+    let results = ordered_map(items, f, |_, r| {
+        if let Ok(c) = r {
+            progress(c)
+        }
+    });
+    let all: Vec<C> = results.into_iter().collect::<Result<_, _>>()?;
+    let mut best: Option<(usize, f64)> = None;
+    for (i, c) in all.iter().enumerate() {
+        let s = score(c);
+        if best.is_none_or(|(_, b)| s > b + 1e-9) {
+            best = Some((i, s));
+        }
+    }
+    Ok((best.map(|(i, _)| i), all))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -65,5 +91,16 @@ mod tests {
         assert_eq!(out, items.iter().map(|i| i * i).collect::<Vec<_>>());
         assert_eq!(heard, out.iter().enumerate().map(|(i, &r)| (i, r)).collect::<Vec<_>>());
         assert!(ordered_map(&[] as &[u8], |&x| x, |_, _| panic!("nothing to hear")).is_empty());
+    }
+
+    #[test]
+    fn the_best_is_the_highest_ties_to_the_earlier_and_an_error_stops_it() {
+        let scores = [0.5, 0.9, 0.3, 0.9 + 1e-12, 0.1];
+        let mut heard = Vec::new();
+        let (best, all) = best_of(&scores, |&s| Ok::<f64, ()>(s), |&s| s, |&s| heard.push(s)).unwrap();
+        assert_eq!((best, all.as_slice(), heard.as_slice()), (Some(1), &scores[..], &scores[..]));
+        let failing = best_of(&scores, |&s| if s < 0.4 { Err(s) } else { Ok(s) }, |&s| s, |_| {});
+        assert_eq!(failing.unwrap_err(), 0.3);
+        assert_eq!(best_of(&[] as &[f64], |&s| Ok::<f64, ()>(s), |&s| s, |_| {}), Ok((None, vec![])));
     }
 }
