@@ -211,9 +211,9 @@ fn codec(frames: usize, passes: usize, wall: bool, json: bool) -> anyhow::Result
     Ok(ExitCode::SUCCESS)
 }
 
-/// Encodes `seconds` of the synthetic performer as Flock group POSITION/ANGLES bytes (what
-/// the wire would carry at 30 fps) and returns them with the actor's calibration.
-fn synthetic_wire(seconds: f64) -> anyhow::Result<(Vec<u8>, u64, buyofu::standardize::Calibration)> {
+/// Encodes `seconds` of the synthetic performer as Flock group records of `format` (what the
+/// wire would carry at 30 fps) and returns them with the actor's calibration.
+fn synthetic_wire(seconds: f64, format: Format) -> anyhow::Result<(Vec<u8>, u64, buyofu::standardize::Calibration)> {
     use buyofu::mocap::SiteRig;
     use buyofu::synthetic::{Actor, Performance, JOINT_COUNT};
     let perf = Performance::looped(&Actor::preset(0), 1, 1.0, seconds);
@@ -226,7 +226,7 @@ fn synthetic_wire(seconds: f64) -> anyhow::Result<(Vec<u8>, u64, buyofu::standar
     let rest = sites;
     let codec = Codec::new(flock::FULL_SCALE_ERC_IN);
     let frames = (seconds * 30.0).round() as u64;
-    let mut bytes = Vec::with_capacity(frames as usize * 15 * 13);
+    let mut bytes = Vec::with_capacity(frames as usize * 15 * format.record_len(false, true));
     let mut first = None;
     for k in 0..frames {
         let root = perf.pose_at(k as f64 / 30.0, &mut local);
@@ -237,7 +237,7 @@ fn synthetic_wire(seconds: f64) -> anyhow::Result<(Vec<u8>, u64, buyofu::standar
             // The transmitter stands 1.8 m behind the volume at 1 m height (the simulator's
             // forward hemisphere).
             let rel = Pose { pos: p.pos - Vec3::new(-1.8, 0.0, -1.0), rot: p.rot };
-            codec.encode_record(&mut bytes, Format::PositionAngles, &rel, Some(i as u8 + 2), None);
+            codec.encode_record(&mut bytes, format, &rel, Some(i as u8 + 2), None);
         }
     }
     let first = first.unwrap_or(rest);
@@ -253,13 +253,15 @@ fn ingest(seconds: f64, json: bool) -> anyhow::Result<ExitCode> {
     use buyofu::standardize::StandardModel;
     use buyofu::store::{Store, TakeSource};
     anyhow::ensure!(seconds > 0.0 && seconds.is_finite(), "--seconds must be positive");
-    let (bytes, frames, cal) = synthetic_wire(seconds)?;
+    // The daemon's default record, as `bench codec` times it.
+    let format = flock::startup::FlockSetup::default().format;
+    let (bytes, frames, cal) = synthetic_wire(seconds, format)?;
     let dir = tempfile_dir()?;
     let store = Store::open(dir.path())?;
     let model = StandardModel::default();
     let cfg = PipelineConfig::default();
     let birds: Vec<u8> = (2..=16).collect();
-    let layout = RecordLayout { format: Format::PositionAngles, button: false, group: true };
+    let layout = RecordLayout { format, button: false, group: true };
     let start = Instant::now();
     let take = store.begin_take(
         "bench",
@@ -299,12 +301,13 @@ fn ingest(seconds: f64, json: bool) -> anyhow::Result<ExitCode> {
     if json {
         println!(
             "{}",
-            serde_json::json!({"frames": frames, "seconds": secs, "realtime_factor": factor, "motions": motions})
+            serde_json::json!({"frames": frames, "seconds": secs, "realtime_factor": factor, "motions": motions, "flock_format": format})
         );
     } else {
         println!(
-            "ingest: {frames} frames ({:.0} s of 15-sensor capture at 30 fps) in {secs:.2} s: {:.0} frames/s, {factor:.0}× real time; {motions} basic motions",
+            "ingest: {frames} frames ({:.0} s of 15-sensor capture at 30 fps, Flock {}) in {secs:.2} s: {:.0} frames/s, {factor:.0}× real time; {motions} basic motions",
             frames as f64 / 30.0,
+            serde_json::json!(format).as_str().unwrap_or_default(),
             frames as f64 / secs
         );
     }
