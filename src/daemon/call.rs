@@ -46,6 +46,8 @@ pub struct Ctx {
     pub catalog: Arc<super::catalog::Catalog>,
     /// How motions stored here (named by range) become known, as the pipeline thread's do.
     pub publisher: Publisher,
+    /// Who may use each socket.
+    pub gates: super::peer::Gates,
 }
 
 impl Ctx {

@@ -218,6 +218,7 @@ async fn serve(
         publisher: event::Publisher::new(events.clone(), catalog.clone()),
         events,
         catalog,
+        gates: peer::Gates::resolve(&config.daemon.control_group, &config.daemon.socket_group),
     });
     let tables = Arc::new(server::Tables { control: control::commands(), query: query::commands() });
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);

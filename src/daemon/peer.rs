@@ -5,6 +5,7 @@
 //! by mistake (or a socket unit with another group) still lets no one else in.
 
 use std::os::fd::RawFd;
+use std::sync::Arc;
 
 /// SO_PEERGROUPS (Linux 4.13), not exported by libc for every target.
 const SO_PEERGROUPS: libc::c_int = 59;
@@ -94,6 +95,29 @@ impl Gate {
             "uid {} (gid {}) may not use the {socket} socket: it is for the group {} (gid {})",
             peer.uid, peer.gid, self.group, self.gid
         ))
+    }
+}
+
+/// Both sockets' gates, resolved once at start and shared by the listeners and the web
+/// console's bridged connections (which would otherwise look the group up once a WebSocket).
+#[derive(Debug)]
+pub struct Gates {
+    pub control: Arc<Gate>,
+    pub query: Arc<Gate>,
+}
+
+impl Gates {
+    /// The gates of the configured groups. run() refused to start on a group that does not
+    /// exist; should one have vanished since, its socket lets in only the daemon's user and
+    /// root.
+    pub fn resolve(control_group: &str, query_group: &str) -> Gates {
+        let gate = |socket: &str, group: &str| {
+            Arc::new(Gate::new(group).unwrap_or_else(|e| {
+                tracing::error!("{socket} socket: {e}: only the daemon's user and root are let in");
+                Gate { gid: u32::MAX, group: group.to_owned() }
+            }))
+        };
+        Gates { control: gate("control", control_group), query: gate("query", query_group) }
     }
 }
 

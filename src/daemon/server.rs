@@ -99,19 +99,12 @@ pub async fn serve(
     }
 }
 
-/// Who may use `socket`: its configured group (and the daemon's user and root).
+/// Who may use `socket` (resolved at start).
 fn gate_of(ctx: &Ctx, socket: Socket) -> Arc<Gate> {
-    let d = &ctx.config.daemon;
-    let group = match socket {
-        Socket::Control => &d.control_group,
-        Socket::Query => &d.socket_group,
-    };
-    // run() refused to start on a group that does not exist; should it have vanished since,
-    // no group is let in.
-    Arc::new(Gate::new(group).unwrap_or_else(|e| {
-        tracing::error!("{} socket: {e}: only the daemon's user and root are let in", socket.name());
-        Gate { gid: u32::MAX, group: group.clone() }
-    }))
+    match socket {
+        Socket::Control => ctx.gates.control.clone(),
+        Socket::Query => ctx.gates.query.clone(),
+    }
 }
 
 /// Serves one connection that came another way than a listener: the web console bridges
