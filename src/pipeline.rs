@@ -32,6 +32,14 @@ use serde::{Deserialize, Serialize};
 /// Detected boundaries this close to a supplied one are dropped in `both` mode.
 pub const BOTH_WINDOW_S: f32 = 0.2;
 
+/// The range search's default travel weight. Travel only weighs in the range search (the
+/// paper's modes compare keys alone), and on the paper's key (n = m = 5, its five single
+/// sites) half a level per m/s raised the mean of every evaluation measured (README, "The
+/// range search's defaults"): continuous Shorin-ryu recall / precision 0.750 / 0.761 →
+/// 0.836 / 0.837, pre-cut clips 0.861 → 0.914 (one rotation of three lower), Bandai across
+/// styles 0.400 → 0.764.
+pub const DEFAULT_TRAVEL: f32 = 0.5;
+
 /// The default weight of a radian against a metre when poses are compared: a fifth, so that
 /// a forearm turned a quarter of a turn weighs like a hand 0.3 m off on every axis (chosen
 /// after seeing the pre-cut Shorin-ryu figures; the evaluation chooses its own on the teachers).
@@ -61,7 +69,7 @@ pub struct PipelineConfig {
     pub ranges: Option<Ranges>,
     /// How much the body's travel ([`crate::travel`]) weighs beside the keys when the range
     /// search compares a window with a teacher: mean level difference added per m/s (and
-    /// per radian of turn); 0, the default, compares the keys alone.
+    /// per radian of turn); 0 compares the keys alone. Default [`DEFAULT_TRAVEL`].
     pub travel: f32,
     /// What the range search compares a window with a teacher by: the paper's keys (the
     /// default) or the key sites' poses unquantized ([`crate::poses`]).
@@ -122,7 +130,7 @@ impl Default for PipelineConfig {
             sites: PartSites::default(),
             detector: DetectorConfig::default(),
             ranges: None,
-            travel: 0.0,
+            travel: DEFAULT_TRAVEL,
             compare: Compare::Keys,
             rotation: DEFAULT_ROTATION,
             warp: DEFAULT_WARP,

@@ -29,7 +29,8 @@ use std::time::{Duration, Instant};
 /// Still frames before the performance: time to calibrate and start the take.
 const STILL_FRAMES: usize = 210;
 
-/// The daemon's key: `buyofu eval`'s default (n = 8, m = 9, hand and forearm, both feet).
+/// The daemon's key: `buyofu eval`'s default (n = 8, m = 9, hand and forearm, both feet);
+/// travel as shipped (`pipeline::DEFAULT_TRAVEL`).
 const KEY: &str = "n = 8\nm = 9\n\n[pipeline.sites]\nhead = [\"head\"]\n\
     right_arm = [\"right_hand\", \"right_forearm\"]\nleft_arm = [\"left_hand\", \"left_forearm\"]\n\
     trunk = [\"chest\"]\nlegs = [\"right_foot\", \"left_foot\"]\n";

@@ -99,7 +99,7 @@ impl Gate {
 }
 
 /// Both sockets' gates, resolved once at start and shared by the listeners and the web
-/// console's bridged connections (which would otherwise look the group up once a WebSocket).
+/// console's bridged connections.
 #[derive(Debug)]
 pub struct Gates {
     pub control: Arc<Gate>,

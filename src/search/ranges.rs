@@ -186,8 +186,10 @@ impl BodyKeyer {
                 Shape::Poses(Poses::of(get, a, b.saturating_sub(1), sites, self.params.n)?)
             }
         };
+        // A range without one valid root sample has no travel: it is compared by its shape
+        // alone, rather than left out (travel weighs by default).
         let travel = if self.travel > 0.0 {
-            Some(Travel::of(|i| frames.root(i), a, b.saturating_sub(1), self.params.n, self.fps)?)
+            Travel::of(|i| frames.root(i), a, b.saturating_sub(1), self.params.n, self.fps)
         } else {
             None
         };
@@ -648,6 +650,30 @@ mod tests {
         let s = RangeSearch::new(vec![levels], &keyer);
         assert_eq!(s.nearest(&key, 30), None, "a key of levels is no teacher of poses");
         assert_eq!(s.scan_nearest(&key, 30), None);
+    }
+
+    #[test]
+    fn a_range_without_a_valid_root_is_keyed_without_travel() {
+        let mut keyer = BodyKeyer::new(KeyParams::new(4, 5).unwrap(), PartSites::default(), Ranges::default());
+        keyer.travel = 0.5;
+        let frame = |i: usize, root_valid: bool| {
+            let mut f = crate::standardize::StdFrame::default();
+            for s in f.samples.iter_mut() {
+                *s = StdSample { pos: glam::Vec3::splat(i as f32 * 0.01), rot: glam::Quat::IDENTITY, valid: true };
+            }
+            f.root = StdSample { pos: glam::Vec3::X * (i as f32 * 0.05), rot: glam::Quat::IDENTITY, valid: root_valid };
+            f
+        };
+        let lost = Standardized::of_std((0..30).map(|i| frame(i, false)).collect());
+        let key = keyer.key(&lost, 0, 30).expect("the keys do not need the root");
+        assert_eq!(key.travel, None);
+        let walked = Standardized::of_std((0..30).map(|i| frame(i, true)).collect());
+        let with = keyer.key(&walked, 0, 30).unwrap();
+        assert!(with.travel.is_some());
+        assert_eq!(key.shape, with.shape);
+        // Against a teacher with travel it is compared by its keys alone.
+        let s = RangeSearch::new(vec![Exemplar::new("walk".into(), with, 30)], &keyer);
+        assert_eq!(s.nearest(&key, 30), Some((0, 0.0)));
     }
 
     #[test]
