@@ -110,7 +110,12 @@ pub fn run(config: Config) -> anyhow::Result<()> {
         .enable_all()
         .build()
         .context("starting the tokio runtime")?;
-    let result = rt.block_on(serve(config, store, model, sites, pipeline, control_l, query_l, web));
+    let d = &config.daemon;
+    let gates = peer::Gates {
+        control: Arc::new(peer::Gate::of(&d.control_group, control_gid)),
+        query: Arc::new(peer::Gate::of(&d.socket_group, gid)),
+    };
+    let result = rt.block_on(serve(config, store, model, sites, pipeline, control_l, query_l, gates, web));
     // A handler still waiting (a calibrate) must not hold the exit up.
     rt.shutdown_timeout(std::time::Duration::from_secs(2));
     for p in bound {
@@ -173,6 +178,7 @@ async fn serve(
     pipeline: crate::pipeline::PipelineConfig,
     control_l: std::os::unix::net::UnixListener,
     query_l: std::os::unix::net::UnixListener,
+    gates: peer::Gates,
     web: Option<web::Bound>,
 ) -> anyhow::Result<()> {
     use tokio::signal::unix::{signal, SignalKind};
@@ -218,7 +224,7 @@ async fn serve(
         publisher: event::Publisher::new(events.clone(), catalog.clone()),
         events,
         catalog,
-        gates: peer::Gates::resolve(&config.daemon.control_group, &config.daemon.socket_group),
+        gates,
     });
     let tables = Arc::new(server::Tables { control: control::commands(), query: query::commands() });
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);

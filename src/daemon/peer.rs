@@ -77,13 +77,13 @@ pub struct Gate {
 }
 
 impl Gate {
-    /// The gate of a configured group name (empty: the daemon's own primary group).
-    pub fn new(name: &str) -> Result<Gate, super::sockets::SocketError> {
+    /// The gate of a configured group name whose gid start-up looked up (`None`: the name is
+    /// empty, the daemon's own primary group).
+    pub fn of(name: &str, gid: Option<u32>) -> Gate {
         // SAFETY: getegid has no preconditions.
-        let own = unsafe { libc::getegid() };
-        let gid = super::sockets::group_gid(name)?.unwrap_or(own);
+        let gid = gid.unwrap_or_else(|| unsafe { libc::getegid() });
         let group = if name.trim().is_empty() { format!("the daemon's own group {gid}") } else { name.trim().into() };
-        Ok(Gate { gid, group })
+        Gate { gid, group }
     }
 
     /// Why `peer` may not use the socket named `socket`; `None` when it may.
@@ -98,27 +98,12 @@ impl Gate {
     }
 }
 
-/// Both sockets' gates, resolved once at start and shared by the listeners and the web
-/// console's bridged connections.
+/// Both sockets' gates, from the gids start-up looked up (the groups the socket files were
+/// given), shared by the listeners and the web console's bridged connections.
 #[derive(Debug)]
 pub struct Gates {
     pub control: Arc<Gate>,
     pub query: Arc<Gate>,
-}
-
-impl Gates {
-    /// The gates of the configured groups. run() refused to start on a group that does not
-    /// exist; should one have vanished since, its socket lets in only the daemon's user and
-    /// root.
-    pub fn resolve(control_group: &str, query_group: &str) -> Gates {
-        let gate = |socket: &str, group: &str| {
-            Arc::new(Gate::new(group).unwrap_or_else(|e| {
-                tracing::error!("{socket} socket: {e}: only the daemon's user and root are let in");
-                Gate { gid: u32::MAX, group: group.to_owned() }
-            }))
-        };
-        Gates { control: gate("control", control_group), query: gate("query", query_group) }
-    }
 }
 
 #[cfg(test)]
