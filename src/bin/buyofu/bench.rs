@@ -143,11 +143,21 @@ fn decode_rate(new_lexer: &dyn Fn() -> Box<dyn Lexer>, bytes: &[u8], passes: usi
     Rate { cpu_fps: median(cpu), wall_fps: median(wall), frames }
 }
 
+/// The record both Flock benches time: the daemon's default format, 15 birds in group mode.
+fn daemon_flock_layout() -> RecordLayout {
+    RecordLayout { format: flock::startup::FlockSetup::default().format, button: false, group: true }
+}
+
+/// A record format's configuration name (`position_quaternion`).
+pub(crate) fn format_name(format: Format) -> String {
+    serde_json::json!(format).as_str().unwrap_or_default().to_owned()
+}
+
 fn codec(frames: usize, passes: usize, wall: bool, json: bool) -> anyhow::Result<ExitCode> {
     // Flock: 15 birds, group mode, the daemon's default record format, ERC full scale.
     let birds: Vec<u8> = (2..=16).collect();
-    let format = flock::startup::FlockSetup::default().format;
-    let layout = RecordLayout { format, button: false, group: true };
+    let layout = daemon_flock_layout();
+    let format = layout.format;
     let codec = Codec::new(flock::FULL_SCALE_ERC_IN);
     let mut fbytes = Vec::with_capacity(frames * birds.len() * layout.len());
     for k in 0..frames {
@@ -204,16 +214,19 @@ fn codec(frames: usize, passes: usize, wall: bool, json: bool) -> anyhow::Result
              against the link's ceiling at {BAUD} baud (10 bits a byte):"
         );
         let (fw, lw) = (flock.wall_fps, liberty.wall_fps);
-        let name = serde_json::json!(format).as_str().unwrap_or_default().to_owned();
+        let name = format_name(format);
         println!("  Flock 15 birds {name:<21} group: {flock_fps:>12.0} frames/s  link max {flock_max:>6.1}  ratio {flock_ratio:>9.0}×  (wall clock {fw:.0}/s)");
         println!("  Liberty 8 stations pos+Euler+count:   {liberty_fps:>12.0} frames/s  link max {liberty_max:>6.1}  ratio {liberty_ratio:>9.0}×  (wall clock {lw:.0}/s)");
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// Encodes `seconds` of the synthetic performer as Flock group records of `format` (what the
+/// Encodes `seconds` of the synthetic performer as Flock group records of `layout` (what the
 /// wire would carry at 30 fps) and returns them with the actor's calibration.
-fn synthetic_wire(seconds: f64, format: Format) -> anyhow::Result<(Vec<u8>, u64, buyofu::standardize::Calibration)> {
+fn synthetic_wire(
+    seconds: f64,
+    layout: RecordLayout,
+) -> anyhow::Result<(Vec<u8>, u64, buyofu::standardize::Calibration)> {
     use buyofu::mocap::SiteRig;
     use buyofu::synthetic::{Actor, Performance, JOINT_COUNT};
     let perf = Performance::looped(&Actor::preset(0), 1, 1.0, seconds);
@@ -226,7 +239,7 @@ fn synthetic_wire(seconds: f64, format: Format) -> anyhow::Result<(Vec<u8>, u64,
     let rest = sites;
     let codec = Codec::new(flock::FULL_SCALE_ERC_IN);
     let frames = (seconds * 30.0).round() as u64;
-    let mut bytes = Vec::with_capacity(frames as usize * 15 * format.record_len(false, true));
+    let mut bytes = Vec::with_capacity(frames as usize * 15 * layout.len());
     let mut first = None;
     for k in 0..frames {
         let root = perf.pose_at(k as f64 / 30.0, &mut local);
@@ -237,7 +250,7 @@ fn synthetic_wire(seconds: f64, format: Format) -> anyhow::Result<(Vec<u8>, u64,
             // The transmitter stands 1.8 m behind the volume at 1 m height (the simulator's
             // forward hemisphere).
             let rel = Pose { pos: p.pos - Vec3::new(-1.8, 0.0, -1.0), rot: p.rot };
-            codec.encode_record(&mut bytes, format, &rel, Some(i as u8 + 2), None);
+            codec.encode_record(&mut bytes, layout.format, &rel, Some(i as u8 + 2), None);
         }
     }
     let first = first.unwrap_or(rest);
@@ -254,14 +267,13 @@ fn ingest(seconds: f64, json: bool) -> anyhow::Result<ExitCode> {
     use buyofu::store::{Store, TakeSource};
     anyhow::ensure!(seconds > 0.0 && seconds.is_finite(), "--seconds must be positive");
     // The daemon's default record, as `bench codec` times it.
-    let format = flock::startup::FlockSetup::default().format;
-    let (bytes, frames, cal) = synthetic_wire(seconds, format)?;
+    let layout = daemon_flock_layout();
+    let (bytes, frames, cal) = synthetic_wire(seconds, layout)?;
     let dir = tempfile_dir()?;
     let store = Store::open(dir.path())?;
     let model = StandardModel::default();
     let cfg = PipelineConfig::default();
     let birds: Vec<u8> = (2..=16).collect();
-    let layout = RecordLayout { format, button: false, group: true };
     let start = Instant::now();
     let take = store.begin_take(
         "bench",
@@ -301,13 +313,13 @@ fn ingest(seconds: f64, json: bool) -> anyhow::Result<ExitCode> {
     if json {
         println!(
             "{}",
-            serde_json::json!({"frames": frames, "seconds": secs, "realtime_factor": factor, "motions": motions, "flock_format": format})
+            serde_json::json!({"frames": frames, "seconds": secs, "realtime_factor": factor, "motions": motions, "flock_format": layout.format})
         );
     } else {
         println!(
             "ingest: {frames} frames ({:.0} s of 15-sensor capture at 30 fps, Flock {}) in {secs:.2} s: {:.0} frames/s, {factor:.0}× real time; {motions} basic motions",
             frames as f64 / 30.0,
-            serde_json::json!(format).as_str().unwrap_or_default(),
+            format_name(layout.format),
             frames as f64 / secs
         );
     }

@@ -69,7 +69,7 @@ pub struct Args {
 /// A format by its configuration name (`position_quaternion`).
 fn parse_format(s: &str) -> Result<Format, String> {
     serde_json::from_value(Value::String(s.to_owned())).map_err(|_| {
-        let names: Vec<String> = Format::ALL.iter().map(|f| json!(f).as_str().unwrap_or_default().to_owned()).collect();
+        let names: Vec<String> = Format::ALL.iter().map(|&f| crate::bench::format_name(f)).collect();
         format!("unknown format '{s}' ({})", names.join(", "))
     })
 }
