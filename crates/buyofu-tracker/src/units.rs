@@ -19,8 +19,28 @@ pub fn quat_from_euler(azimuth: f32, elevation: f32, roll: f32) -> Quat {
 
 /// Tracker Euler angles (azimuth, elevation, roll) in radians of a quaternion; azimuth and
 /// roll in (−π, π], elevation in [−π/2, π/2].
+///
+/// From the rotation matrix's elements in f64, the elevation by an arctangent: near ±90° an
+/// arcsine of the sine is ill-conditioned, and glam's f32 extraction gave angles that stood
+/// for a rotation several of the Flock's angle steps (0.0055°) from the quaternion. At the
+/// pole itself only azimuth − roll is defined; roll is then 0.
 pub fn euler_from_quat(q: Quat) -> (f32, f32, f32) {
-    q.to_euler(EulerRot::ZYX)
+    let q = q.as_dquat().normalize();
+    let (w, x, y, z) = (q.w, q.x, q.y, q.z);
+    let m00 = 1.0 - 2.0 * (y * y + z * z);
+    let m10 = 2.0 * (x * y + w * z);
+    let m20 = 2.0 * (x * z - w * y);
+    let m21 = 2.0 * (y * z + w * x);
+    let m22 = 1.0 - 2.0 * (x * x + y * y);
+    let cos_el = m00.hypot(m10);
+    let elevation = (-m20).atan2(cos_el);
+    let (azimuth, roll) = if cos_el > 1e-12 {
+        (m10.atan2(m00), m21.atan2(m22))
+    } else {
+        let (m01, m11) = (2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z));
+        ((-m01).atan2(m11), 0.0)
+    };
+    (azimuth as f32, elevation as f32, roll as f32)
 }
 
 /// [`quat_from_euler`] with angles in degrees.
@@ -162,6 +182,26 @@ mod tests {
         assert!(rotation_of_orthonormal(skew, 0.02).is_none());
         // One step of 1/8192 on each of four elements: 4 steps on the squared length.
         assert!((unit_tolerance(4, 1.0 / 8192.0) - 4.0 / 8192.0).abs() < 1e-7);
+    }
+
+    #[test]
+    fn euler_angles_stand_for_their_quaternion_near_the_poles() {
+        // Elevation within a degree of 90°: the extraction is ill-conditioned there (an
+        // arcsine near 1), and computed in f32 the three angles turned back into a rotation
+        // 0.025° from the quaternion, 4.5 of the Flock's angle steps (a proptest of the
+        // codec found it).
+        let angle = |a: Quat, b: Quat| 2.0 * (a.conjugate() * b).xyz().length().atan2((a.conjugate() * b).w.abs());
+        for q in [
+            Quat::from_xyzw(0.46106353, 0.5361813, 0.46102273, -0.536086).normalize(),
+            quat_from_euler_deg(40.0, 89.7, -25.0),
+            quat_from_euler_deg(-120.0, -89.95, 60.0),
+            quat_from_euler_deg(75.0, 90.0, 0.0),
+            quat_from_euler_deg(30.0, -20.0, 10.0),
+        ] {
+            let (a, e, r) = euler_from_quat(q);
+            let back = quat_from_euler(a, e, r);
+            assert!(angle(q, back) < 1e-5, "{q:?}: {} rad", angle(q, back));
+        }
     }
 
     #[test]
